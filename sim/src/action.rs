@@ -1,0 +1,160 @@
+//! CALVIN's four action forms (spec 2.4-2.5) and their JSON encoding.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, SimError};
+
+/// Gripper command: any value > 0 opens, anything else closes (CALVIN's eval binarization).
+pub fn gripper_opens(value: f32) -> bool {
+    value > 0.0
+}
+
+/// Target orientation of an absolute Cartesian action.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Orientation {
+    /// CALVIN Euler angles (rx, ry, rz).
+    Euler([f32; 3]),
+    /// Quaternion (x, y, z, w).
+    Quaternion([f32; 4]),
+}
+
+/// One control-step command.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Action {
+    /// (dx, dy, dz, drx, dry, drz, gripper), normalized: position × max_rel_pos, orientation ×
+    /// max_rel_orn, added to the persistent target pose. Not clipped (as in CALVIN).
+    CartesianRel([f32; 7]),
+    /// Absolute TCP target: position, orientation, gripper.
+    CartesianAbs {
+        /// World position (m).
+        position: [f32; 3],
+        /// Orientation.
+        orientation: Orientation,
+        /// Gripper command.
+        gripper: f32,
+    },
+    /// 7 joint deltas added to the measured joint angles, plus the gripper.
+    JointRel([f32; 8]),
+    /// 7 absolute joint targets, plus the gripper.
+    JointAbs([f32; 8]),
+}
+
+/// The JSON wire form: a bare array of 7 (relative) or `{"type": ..., "action": [...]}`.
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum Wire {
+    Bare(Vec<f64>),
+    Tagged {
+        #[serde(rename = "type")]
+        kind: String,
+        action: Vec<f64>,
+    },
+}
+
+impl Action {
+    /// A zero relative action with the gripper open.
+    pub fn hold() -> Action {
+        Action::CartesianRel([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+    }
+
+    /// Builds an action from its type name and numbers, checking length and finiteness.
+    pub fn from_parts(kind: &str, v: &[f64]) -> Result<Action> {
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(SimError::InvalidAction(format!("element {i} is not a finite number ({})", v[i])));
+        }
+        let f: Vec<f32> = v.iter().map(|x| *x as f32).collect();
+        let need = |n: &[usize]| -> Result<()> {
+            if n.contains(&f.len()) {
+                Ok(())
+            } else {
+                let want = n.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(" or ");
+                Err(SimError::InvalidAction(format!("`{kind}` expects {want} numbers, got {}", f.len())))
+            }
+        };
+        match kind {
+            "cartesian_rel" => {
+                need(&[7])?;
+                Ok(Action::CartesianRel(f.try_into().unwrap_or_default()))
+            }
+            "cartesian_abs" => {
+                need(&[7, 8])?;
+                let position = [f[0], f[1], f[2]];
+                let (orientation, gripper) = if f.len() == 7 {
+                    (Orientation::Euler([f[3], f[4], f[5]]), f[6])
+                } else {
+                    let q = [f[3], f[4], f[5], f[6]];
+                    let n = q.iter().map(|x| x * x).sum::<f32>().sqrt();
+                    if n < 1e-6 {
+                        return Err(SimError::InvalidAction("quaternion has zero length".into()));
+                    }
+                    (Orientation::Quaternion(q), f[7])
+                };
+                Ok(Action::CartesianAbs { position, orientation, gripper })
+            }
+            "joint_rel" => {
+                need(&[8])?;
+                Ok(Action::JointRel(f.try_into().unwrap_or_default()))
+            }
+            "joint_abs" => {
+                need(&[8])?;
+                Ok(Action::JointAbs(f.try_into().unwrap_or_default()))
+            }
+            other => Err(SimError::InvalidAction(format!(
+                "unknown action type `{other}`: expected cartesian_rel, cartesian_abs, joint_rel or joint_abs"
+            ))),
+        }
+    }
+
+    /// Parses one JSON action (an action-file line).
+    pub fn from_json(text: &str) -> Result<Action> {
+        let wire: Wire = serde_json::from_str(text).map_err(|e| {
+            SimError::InvalidAction(format!(
+                "expected a JSON array of 7 numbers or {{\"type\": ..., \"action\": [...]}} ({e})"
+            ))
+        })?;
+        match wire {
+            Wire::Bare(v) => Action::from_parts("cartesian_rel", &v),
+            Wire::Tagged { kind, action } => Action::from_parts(&kind, &action),
+        }
+    }
+
+    /// The gripper command of this action.
+    pub fn gripper(&self) -> f32 {
+        match self {
+            Action::CartesianRel(a) => a[6],
+            Action::CartesianAbs { gripper, .. } => *gripper,
+            Action::JointRel(a) | Action::JointAbs(a) => a[7],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_every_form() {
+        assert!(matches!(Action::from_json("[1,0,0,0,0,0,1]").unwrap(), Action::CartesianRel(_)));
+        let a = Action::from_json(r#"{"type":"cartesian_abs","action":[0.1,-0.2,0.5,3.14,0,1.57,-1]}"#).unwrap();
+        assert!(matches!(a, Action::CartesianAbs { orientation: Orientation::Euler(_), .. }));
+        let a = Action::from_json(r#"{"type":"cartesian_abs","action":[0.1,-0.2,0.5,0,0,0,1,-1]}"#).unwrap();
+        assert!(matches!(a, Action::CartesianAbs { orientation: Orientation::Quaternion(_), .. }));
+        assert!(matches!(Action::from_json(r#"{"type":"joint_rel","action":[0,0,0,0,0,0,0,1]}"#).unwrap(), Action::JointRel(_)));
+        assert!(matches!(Action::from_json(r#"{"type":"joint_abs","action":[0,0,0,0,0,0,0,1]}"#).unwrap(), Action::JointAbs(_)));
+    }
+
+    #[test]
+    fn rejects_bad_actions() {
+        for (text, needle) in [
+            ("[1,0,0]", "expects 7 numbers, got 3"),
+            ("[1,0,0,0,0,0,1e999]", "not a finite number"),
+            (r#"{"type":"fly","action":[1]}"#, "unknown action type `fly`"),
+            (r#"{"type":"cartesian_abs","action":[0,0,0,0,0,0,0,1]}"#, "zero length"),
+            ("nonsense", "expected a JSON array"),
+            (r#"{"type":"joint_abs","action":[0,0,0]}"#, "expects 8 numbers"),
+        ] {
+            let e = Action::from_json(text).unwrap_err().to_string();
+            assert!(e.contains(needle), "{text}: {e}");
+        }
+    }
+}

@@ -1,0 +1,20 @@
+//! playtable's simulation: scene files, URDF loading, the rapier world, CALVIN's robot
+//! control, observation vectors, lights and contact snapshots.
+
+pub mod action;
+pub mod bundled;
+pub mod contacts;
+mod error;
+mod joints;
+pub mod layout;
+pub mod math;
+pub mod robot;
+pub mod scene;
+pub mod urdf;
+pub mod world;
+
+pub use action::{Action, Orientation};
+pub use contacts::{BodyRef, ContactRef, ContactSet};
+pub use error::{Result, SimError};
+pub use scene::Scene;
+pub use world::{Lights, PlacedVisual, Snapshot, World, ROBOT_OBS_LEN};

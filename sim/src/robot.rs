@@ -1,0 +1,243 @@
+//! The robot: CALVIN's controller (spec 2.3-2.6) on a rapier multibody.
+
+use rapier3d::math::{Pose, Rotation, Vector};
+use rapier3d::prelude::*;
+
+use crate::action::{gripper_opens, Action, Orientation};
+use crate::error::Result;
+use crate::joints;
+use crate::math::{euler_from_quat, quat_from_euler};
+use crate::scene::RobotControl;
+use crate::urdf::LoadedUrdf;
+
+/// The arm, the gripper and the controller state that persists between steps.
+pub struct Robot {
+    /// Arm joints, base to tip.
+    pub arm: [MultibodyJointHandle; 7],
+    /// Finger joints (the second is coupled to the first).
+    pub fingers: [MultibodyJointHandle; 2],
+    /// The rapier body the IK drives.
+    pub hand_body: RigidBodyHandle,
+    hand_link_id: usize,
+    hand_from_tcp: Pose,
+    /// Controller gains and limits.
+    pub control: RobotControl,
+    /// The integrated relative-action target: TCP position.
+    pub target_position: Vector,
+    /// The integrated relative-action target: TCP Euler angles (not wrapped, as in CALVIN).
+    pub target_euler: [f32; 3],
+    /// The last gripper command (+1 open, -1 close).
+    pub gripper_action: f32,
+    ik_scratch: DVector,
+}
+
+/// A TCP pose in world coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TcpPose {
+    /// Position (m).
+    pub position: Vector,
+    /// Orientation.
+    pub rotation: Rotation,
+}
+
+impl Robot {
+    /// Wires the controller to an inserted robot URDF.
+    pub fn new(urdf: &LoadedUrdf, control: &RobotControl, world: &mut PhysicsWorld) -> Result<Robot> {
+        let mut arm = Vec::with_capacity(7);
+        for name in &control.arm_joints {
+            arm.push(urdf.joint(name)?);
+        }
+        let arm: [MultibodyJointHandle; 7] = arm.try_into().unwrap_or_else(|_| unreachable!("validated: 7 arm joints"));
+        let fingers = [urdf.joint(&control.finger_joints[0])?, urdf.joint(&control.finger_joints[1])?];
+        let (hand_body, body_from_hand) = urdf.frame(&control.hand_link)?;
+        let (tcp_body, body_from_tcp) = urdf.frame(&control.tcp_link)?;
+        if tcp_body != hand_body {
+            return Err(crate::SimError::Urdf {
+                path: urdf.path.clone(),
+                message: format!("tcp link `{}` must be rigidly attached to the hand `{}`", control.tcp_link, control.hand_link),
+            });
+        }
+        let hand_from_tcp = body_from_hand.inverse() * body_from_tcp;
+        let hand_link_id = world
+            .multibody_joints
+            .rigid_body_link(hand_body)
+            .map(|l| l.id)
+            .ok_or_else(|| crate::SimError::Urdf {
+                path: urdf.path.clone(),
+                message: format!("hand link `{}` is not part of the robot multibody", control.hand_link),
+            })?;
+        // Mirror the fingers (URDF <mimic> is ignored by rapier): finger 2 follows finger 1.
+        let (_, l1) = world.multibody_joints.get(fingers[0]).expect("finger joint");
+        let (_, l2) = world.multibody_joints.get(fingers[1]).expect("finger joint");
+        {
+            let (mb, _) = world.multibody_joints.get_mut(fingers[0]).expect("finger joint");
+            mb.add_dof_coupling(MultibodyDofCoupling {
+                link1: l1,
+                dof1: 0,
+                axis1: 0,
+                link2: l2,
+                dof2: 0,
+                axis2: 0,
+                coeff: 1.0,
+                offset: 0.0,
+            });
+        }
+        let ndofs = world.multibody_joints.get(arm[0]).map(|(mb, _)| mb.ndofs()).unwrap_or(0);
+        let mut robot = Robot {
+            arm,
+            fingers,
+            hand_body,
+            hand_link_id,
+            hand_from_tcp,
+            control: control.clone(),
+            target_position: Vector::ZERO,
+            target_euler: [0.0; 3],
+            gripper_action: 1.0,
+            ik_scratch: DVector::zeros(ndofs),
+        };
+        // Finger 2 only follows; its own motor stays off.
+        for (i, h) in robot.fingers.iter().enumerate() {
+            let (data, axis) = joints::data_mut(&mut world.multibody_joints, *h);
+            data.set_motor_model(axis, MotorModel::ForceBased);
+            if i == 1 {
+                data.set_motor_max_force(axis, 0.0);
+            }
+        }
+        robot.apply_gripper(world, 1.0);
+        Ok(robot)
+    }
+
+    /// Measured arm joint angles.
+    pub fn joint_positions(&self, world: &PhysicsWorld) -> [f32; 7] {
+        self.arm.map(|h| joints::position(&world.multibody_joints, h))
+    }
+
+    /// Measured gripper opening width (sum of the two finger joints).
+    pub fn gripper_width(&self, world: &PhysicsWorld) -> f32 {
+        self.fingers.iter().map(|h| joints::position(&world.multibody_joints, *h)).sum()
+    }
+
+    /// Measured TCP pose.
+    pub fn tcp(&self, world: &PhysicsWorld) -> TcpPose {
+        let world_from_hand = *world.bodies[self.hand_body].position();
+        let world_from_tcp = world_from_hand * self.hand_from_tcp;
+        TcpPose {
+            position: world_from_tcp.translation,
+            rotation: world_from_tcp.rotation,
+        }
+    }
+
+    /// Teleports the arm and fingers, resets the controller target to the measured TCP.
+    pub fn reset(&mut self, world: &mut PhysicsWorld, arm: [f32; 7], width: f32, gripper_action: f32) {
+        let mut targets: Vec<(MultibodyJointHandle, f32)> = self.arm.iter().copied().zip(arm).collect();
+        targets.push((self.fingers[0], width / 2.0));
+        targets.push((self.fingers[1], width / 2.0));
+        joints::set_positions(world, &targets);
+        self.set_arm_targets(world, arm);
+        self.apply_gripper(world, gripper_action);
+        let tcp = self.tcp(world);
+        self.target_position = tcp.position;
+        self.target_euler = euler_from_quat(tcp.rotation);
+    }
+
+    /// Turns one action into motor targets (IK for the Cartesian forms).
+    pub fn apply(&mut self, world: &mut PhysicsWorld, action: &Action) {
+        match *action {
+            Action::CartesianRel(a) => {
+                let c = &self.control;
+                self.target_position += Vector::new(a[0], a[1], a[2]) * c.max_rel_pos;
+                for k in 0..3 {
+                    self.target_euler[k] += a[3 + k] * c.max_rel_orn;
+                }
+                let q = self.solve_ik(world, self.target_position, quat_from_euler(self.target_euler));
+                self.set_arm_targets(world, q);
+            }
+            Action::CartesianAbs { position, orientation, .. } => {
+                let rot = match orientation {
+                    Orientation::Euler(e) => quat_from_euler(e),
+                    Orientation::Quaternion([x, y, z, w]) => Rotation::from_xyzw(x, y, z, w).normalize(),
+                };
+                self.target_position = Vector::from(position);
+                self.target_euler = euler_from_quat(rot);
+                let q = self.solve_ik(world, self.target_position, rot);
+                self.set_arm_targets(world, q);
+            }
+            Action::JointRel(a) => {
+                let mut q = self.joint_positions(world);
+                for k in 0..7 {
+                    q[k] += a[k];
+                }
+                self.set_arm_targets(world, q);
+            }
+            Action::JointAbs(a) => {
+                let q = [a[0], a[1], a[2], a[3], a[4], a[5], a[6]];
+                self.set_arm_targets(world, q);
+            }
+        }
+        self.apply_gripper(world, action.gripper());
+    }
+
+    /// Damped-least-squares IK of the hand for a TCP target, from the measured joints,
+    /// clipped to the controller's joint limits.
+    fn solve_ik(&mut self, world: &PhysicsWorld, position: Vector, rotation: Rotation) -> [f32; 7] {
+        let world_from_tcp = Pose::from_parts(position, rotation);
+        let world_from_hand = world_from_tcp * self.hand_from_tcp.inverse();
+        let (mb, _) = world.multibody_joints.get(self.arm[0]).expect("arm joint");
+        let options = InverseKinematicsOption {
+            damping: 0.05,
+            max_iters: 30,
+            constrained_axes: JointAxesMask::all(),
+            epsilon_linear: 1.0e-5,
+            epsilon_angular: 1.0e-5,
+        };
+        if self.ik_scratch.len() != mb.ndofs() {
+            self.ik_scratch = DVector::zeros(mb.ndofs());
+        }
+        self.ik_scratch.fill(0.0);
+        let fingers: Vec<usize> = self
+            .fingers
+            .iter()
+            .map(|h| world.multibody_joints.get(*h).map(|(_, l)| l).unwrap_or(usize::MAX))
+            .collect();
+        mb.inverse_kinematics(
+            &world.bodies,
+            self.hand_link_id,
+            &options,
+            &world_from_hand,
+            |link| !fingers.contains(&link.link_id()),
+            &mut self.ik_scratch,
+        );
+        let mut q = self.joint_positions(world);
+        for (k, h) in self.arm.iter().enumerate() {
+            let (mb, link) = world.multibody_joints.get(*h).expect("arm joint");
+            let id = mb.link(link).expect("arm link").assembly_id();
+            q[k] = (q[k] + self.ik_scratch[id]).clamp(self.control.ik_lower[k], self.control.ik_upper[k]);
+        }
+        q
+    }
+
+    fn set_arm_targets(&self, world: &mut PhysicsWorld, q: [f32; 7]) {
+        let c = &self.control;
+        for (h, target) in self.arm.iter().zip(q) {
+            let (data, axis) = joints::data_mut(&mut world.multibody_joints, *h);
+            data.set_motor_position(axis, target, c.arm_stiffness, c.arm_damping);
+            data.set_motor_max_force(axis, c.arm_max_force);
+        }
+    }
+
+    fn apply_gripper(&mut self, world: &mut PhysicsWorld, command: f32) {
+        let open = gripper_opens(command);
+        self.gripper_action = if open { 1.0 } else { -1.0 };
+        let c = &self.control;
+        let (target, force) = if open {
+            (c.gripper_open_width / 2.0, c.gripper_open_force)
+        } else {
+            (0.0, c.gripper_close_force)
+        };
+        let (data, axis) = joints::data_mut(&mut world.multibody_joints, self.fingers[0]);
+        // Force-based, so the squeeze force is the motor force limit whatever the finger mass.
+        // The one motor drives both coupled fingers, so it gets twice the per-finger force.
+        data.set_motor_position(axis, target, 20000.0, 200.0);
+        data.set_motor_max_force(axis, 2.0 * force);
+    }
+}

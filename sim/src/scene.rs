@@ -1,0 +1,470 @@
+//! The scene file format (TOML): which assets make the world, where they stand, and the
+//! numbers of the physics, the robot controller and the cameras. See `docs/scenes.md`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::bundled;
+use crate::error::{Result, SimError};
+
+/// A parsed and validated scene.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Short name, e.g. `D`.
+    pub name: String,
+    /// One line of description.
+    #[serde(default)]
+    pub description: String,
+    /// Physics settings.
+    #[serde(default)]
+    pub physics: PhysicsConfig,
+    /// The robot.
+    pub robot: RobotConfig,
+    /// The desk with its articulated parts and lights.
+    pub desk: DeskConfig,
+    /// The movable blocks, in scene_obs order.
+    pub blocks: Vec<BlockConfig>,
+    /// Sampling boxes for block placement, by name (`table`, `slider_left`, `slider_right`).
+    pub surfaces: BTreeMap<String, SurfaceConfig>,
+    /// Cameras by name (`static`, `gripper`).
+    #[serde(default)]
+    pub cameras: BTreeMap<String, CameraConfig>,
+    /// Where the scene came from; relative asset paths resolve against it.
+    #[serde(skip)]
+    pub source: SceneSource,
+}
+
+/// Where a scene (and so its assets) comes from.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub enum SceneSource {
+    /// Compiled into the binary.
+    #[default]
+    Bundled,
+    /// A file on disk; assets resolve relative to its folder, then fall back to bundled ones.
+    File(PathBuf),
+}
+
+impl SceneSource {
+    /// A path to name in messages.
+    pub fn display_path(&self, bundled_name: &str) -> PathBuf {
+        match self {
+            SceneSource::Bundled => PathBuf::from(format!("<bundled>/scenes/{bundled_name}")),
+            SceneSource::File(p) => p.clone(),
+        }
+    }
+}
+
+/// Physics settings (spec section 7, stack-measurements section 3).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsConfig {
+    /// Physics time step in seconds.
+    pub timestep: f32,
+    /// Physics steps per control step.
+    pub substeps: u32,
+    /// Gravity vector in m/s².
+    pub gravity: [f32; 3],
+    /// rapier's length unit (scales tolerances); about 0.1 for 5 cm objects.
+    pub length_unit: f32,
+    /// Contact stiffness (natural frequency, Hz) between dynamic bodies.
+    pub contact_natural_frequency: f32,
+    /// Contact stiffness (Hz) against fixed bodies.
+    pub static_contact_natural_frequency: f32,
+    /// Solver iterations per physics step.
+    pub solver_iterations: usize,
+    /// Distance (m) under which two shapes count as touching in contact snapshots.
+    pub contact_distance: f32,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        Self {
+            timestep: 1.0 / 240.0,
+            substeps: 8,
+            gravity: [0.0, 0.0, -9.8],
+            length_unit: 0.1,
+            contact_natural_frequency: 240.0,
+            static_contact_natural_frequency: 480.0,
+            solver_iterations: 4,
+            contact_distance: 0.001,
+        }
+    }
+}
+
+/// The robot and its controller.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// URDF file of the arm and gripper.
+    pub urdf: String,
+    /// World position of the base link.
+    pub base_position: [f32; 3],
+    /// Yaw of the base (rad).
+    #[serde(default)]
+    pub base_yaw: f32,
+    /// The 7 arm joint angles of the neutral pose.
+    pub neutral_joints: [f32; 7],
+    /// Controller and naming details; CALVIN's values by default.
+    #[serde(default)]
+    pub control: RobotControl,
+}
+
+/// Names and gains of the robot controller.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotControl {
+    /// The 7 arm joints, base to tip.
+    pub arm_joints: Vec<String>,
+    /// The two finger joints (the second mirrors the first).
+    pub finger_joints: [String; 2],
+    /// The link the IK drives (a real body of the multibody).
+    pub hand_link: String,
+    /// The tool centre point link (may be a frame without a body).
+    pub tcp_link: String,
+    /// Lower arm joint limits the IK output is clipped to.
+    pub ik_lower: [f32; 7],
+    /// Upper arm joint limits the IK output is clipped to.
+    pub ik_upper: [f32; 7],
+    /// Metres per unit of a relative position action.
+    pub max_rel_pos: f32,
+    /// Radians per unit of a relative orientation action.
+    pub max_rel_orn: f32,
+    /// Arm position-motor stiffness (acceleration-based, 1/s²).
+    pub arm_stiffness: f32,
+    /// Arm position-motor damping (1/s).
+    pub arm_damping: f32,
+    /// Arm motor force limit (N·m).
+    pub arm_max_force: f32,
+    /// Finger opening width commanded by "open" (m, both fingers together).
+    pub gripper_open_width: f32,
+    /// Finger motor force when opening (N).
+    pub gripper_open_force: f32,
+    /// Finger motor force when closing (N).
+    pub gripper_close_force: f32,
+    /// Friction of the robot links.
+    pub friction: f32,
+    /// Friction of the finger links.
+    pub finger_friction: f32,
+}
+
+impl Default for RobotControl {
+    fn default() -> Self {
+        Self {
+            arm_joints: (1..=7).map(|i| format!("panda_joint{i}")).collect(),
+            finger_joints: ["panda_finger_joint1".into(), "panda_finger_joint2".into()],
+            hand_link: "panda_hand".into(),
+            tcp_link: "tcp".into(),
+            ik_lower: [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973],
+            ik_upper: [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
+            max_rel_pos: 0.02,
+            max_rel_orn: 0.05,
+            arm_stiffness: 2500.0,
+            arm_damping: 100.0,
+            arm_max_force: 200.0,
+            gripper_open_width: 0.08,
+            gripper_open_force: 2.0,
+            gripper_close_force: 200.0,
+            friction: 0.5,
+            finger_friction: 1.0,
+        }
+    }
+}
+
+/// The desk: a fixed URDF with articulated parts and lights.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DeskConfig {
+    /// URDF file.
+    pub urdf: String,
+    /// World position of the desk's base link.
+    #[serde(default)]
+    pub position: [f32; 3],
+    /// Colour of the desk body and shelf (RGB 0-1).
+    pub color: [f32; 3],
+    /// Colour of the drawer and door (RGB 0-1).
+    pub front_color: [f32; 3],
+    /// Friction of every desk collider.
+    #[serde(default = "default_desk_friction")]
+    pub friction: f32,
+    /// Joint names and behaviour; CALVIN's by default.
+    #[serde(default)]
+    pub parts: DeskParts,
+    /// Light links and colours; CALVIN's by default.
+    #[serde(default)]
+    pub lights: LightsConfig,
+}
+
+fn default_desk_friction() -> f32 {
+    0.5
+}
+
+/// The articulated parts of the desk.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DeskParts {
+    /// Sliding door joint (scene_obs[0]).
+    pub door_joint: String,
+    /// Drawer joint (scene_obs[1]).
+    pub drawer_joint: String,
+    /// Button joint (scene_obs[2]).
+    pub button_joint: String,
+    /// Switch joint (scene_obs[3]).
+    pub switch_joint: String,
+    /// Force (N) with which door, drawer and switch resist motion (a velocity-motor brake).
+    pub brake_force: f32,
+    /// Spring-return force limit (N) of the button.
+    pub button_force: f32,
+    /// Spring stiffness of the button (N/m) before the force limit.
+    pub button_stiffness: f32,
+    /// Link names for contact reports (the desk top, the shelf, the drawer).
+    pub links: Vec<String>,
+}
+
+impl Default for DeskParts {
+    fn default() -> Self {
+        Self {
+            door_joint: "base__slide".into(),
+            drawer_joint: "base__drawer".into(),
+            button_joint: "base__button".into(),
+            switch_joint: "base__switch".into(),
+            brake_force: 4.0,
+            button_force: 4.0,
+            button_stiffness: 2000.0,
+            links: Vec::new(),
+        }
+    }
+}
+
+/// The two lights.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LightsConfig {
+    /// LED link (toggled by the button).
+    pub led_link: String,
+    /// Bulb link (on while the switch is above its midpoint).
+    pub bulb_link: String,
+    /// LED colour when on.
+    pub led_on: [f32; 3],
+    /// Bulb colour when on.
+    pub bulb_on: [f32; 3],
+    /// Colour of either light when off.
+    pub off: [f32; 3],
+}
+
+impl Default for LightsConfig {
+    fn default() -> Self {
+        Self {
+            led_link: "led_link".into(),
+            bulb_link: "light_link".into(),
+            led_on: [0.0, 1.0, 0.0],
+            bulb_on: [1.0, 1.0, 0.0],
+            off: [1.0, 1.0, 1.0],
+        }
+    }
+}
+
+/// One movable block.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BlockConfig {
+    /// `red`, `blue`, `pink`, ...
+    pub name: String,
+    /// URDF file (a single box link).
+    pub urdf: String,
+    /// RGB colour 0-1.
+    pub color: [f32; 3],
+    /// Mass (kg).
+    #[serde(default = "default_block_mass")]
+    pub mass: f32,
+    /// Friction coefficient.
+    #[serde(default = "default_block_friction")]
+    pub friction: f32,
+}
+
+fn default_block_mass() -> f32 {
+    1.0
+}
+fn default_block_friction() -> f32 {
+    0.7
+}
+
+/// An axis-aligned sampling box for block centres.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SurfaceConfig {
+    /// Minimum corner.
+    pub min: [f32; 3],
+    /// Maximum corner.
+    pub max: [f32; 3],
+}
+
+/// A camera.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraConfig {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Vertical field of view (degrees).
+    pub fov_deg: f32,
+    /// Near plane (m).
+    pub near: f32,
+    /// Far plane (m).
+    pub far: f32,
+    /// Eye position, for a fixed camera.
+    #[serde(default)]
+    pub eye: Option<[f32; 3]>,
+    /// Look-at target, for a fixed camera.
+    #[serde(default)]
+    pub target: Option<[f32; 3]>,
+    /// Up hint, for a fixed camera.
+    #[serde(default)]
+    pub up: Option<[f32; 3]>,
+    /// Robot link the camera rides on (views along the link's +y, up along its -z).
+    #[serde(default)]
+    pub link: Option<String>,
+}
+
+impl Scene {
+    /// Names of the bundled scenes.
+    pub fn bundled_names() -> Vec<&'static str> {
+        bundled::SCENES.iter().map(|(n, _, _)| *n).collect()
+    }
+
+    /// Resolves `spec` as a bundled scene name (`D`) or a path to a scene file.
+    pub fn load(spec: &str) -> Result<Scene> {
+        let path = Path::new(spec);
+        if path.extension().is_some_and(|e| e == "toml") || path.exists() {
+            return Scene::from_file(path);
+        }
+        match bundled::scene(spec) {
+            Some((file, text)) => Scene::parse(text, SceneSource::Bundled, file),
+            None => Err(SimError::UnknownScene {
+                name: spec.to_string(),
+                known: Scene::bundled_names().join(", "),
+            }),
+        }
+    }
+
+    /// Reads and validates a scene file.
+    pub fn from_file(path: &Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Scene::parse(&text, SceneSource::File(path.to_path_buf()), "")
+    }
+
+    /// Parses and validates scene text.
+    pub fn parse(text: &str, source: SceneSource, bundled_name: &str) -> Result<Scene> {
+        let path = source.display_path(bundled_name);
+        let mut scene: Scene = toml::from_str(text).map_err(|e| SimError::SceneFormat {
+            path: path.clone(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        scene.source = source;
+        scene.validate(&path)?;
+        Ok(scene)
+    }
+
+    /// The path used in messages about this scene.
+    pub fn path(&self) -> PathBuf {
+        self.source.display_path(&format!("calvin_{}.toml", self.name))
+    }
+
+    fn validate(&self, path: &Path) -> Result<()> {
+        let bad = |field: &str, message: String| SimError::SceneValue {
+            path: path.to_path_buf(),
+            field: field.to_string(),
+            message,
+        };
+        let p = &self.physics;
+        if !(p.timestep.is_finite() && p.timestep > 0.0 && p.timestep <= 0.05) {
+            return Err(bad("physics.timestep", format!("expected seconds in (0, 0.05], got {}", p.timestep)));
+        }
+        if p.substeps == 0 || p.substeps > 1000 {
+            return Err(bad("physics.substeps", format!("expected 1..=1000, got {}", p.substeps)));
+        }
+        if !(p.length_unit.is_finite() && p.length_unit > 0.0) {
+            return Err(bad("physics.length_unit", "expected a positive number".into()));
+        }
+        if p.solver_iterations == 0 {
+            return Err(bad("physics.solver_iterations", "expected at least 1".into()));
+        }
+        if !(p.contact_distance.is_finite() && p.contact_distance >= 0.0) {
+            return Err(bad("physics.contact_distance", "expected a distance >= 0".into()));
+        }
+        let c = &self.robot.control;
+        if c.arm_joints.len() != 7 {
+            return Err(bad("robot.control.arm_joints", format!("expected 7 joint names, got {}", c.arm_joints.len())));
+        }
+        for i in 0..7 {
+            if c.ik_lower[i] > c.ik_upper[i] {
+                return Err(bad("robot.control.ik_lower", format!("joint {i}: lower limit above upper limit")));
+            }
+        }
+        if self.blocks.is_empty() {
+            return Err(bad("blocks", "expected at least one [[blocks]] entry".into()));
+        }
+        for (i, b) in self.blocks.iter().enumerate() {
+            if !(b.mass.is_finite() && b.mass > 0.0) {
+                return Err(bad(&format!("blocks[{i}].mass"), format!("expected a positive mass in kg, got {}", b.mass)));
+            }
+            if self.blocks[..i].iter().any(|o| o.name == b.name) {
+                return Err(bad(&format!("blocks[{i}].name"), format!("duplicate block name `{}`", b.name)));
+            }
+        }
+        for (name, s) in &self.surfaces {
+            for k in 0..3 {
+                if s.min[k] > s.max[k] {
+                    return Err(bad(&format!("surfaces.{name}.min"), "each component must be <= the same component of max".into()));
+                }
+            }
+        }
+        for (name, cam) in &self.cameras {
+            let field = |f: &str| format!("cameras.{name}.{f}");
+            if cam.width == 0 || cam.height == 0 || cam.width > 4096 || cam.height > 4096 {
+                return Err(bad(&field("width"), "expected width and height in 1..=4096".into()));
+            }
+            if !(cam.fov_deg > 0.0 && cam.fov_deg < 180.0) {
+                return Err(bad(&field("fov_deg"), format!("expected degrees in (0, 180), got {}", cam.fov_deg)));
+            }
+            if !(cam.near > 0.0 && cam.far > cam.near) {
+                return Err(bad(&field("near"), "expected 0 < near < far".into()));
+            }
+            let fixed = cam.eye.is_some() && cam.target.is_some() && cam.up.is_some();
+            if fixed == cam.link.is_some() {
+                return Err(bad(&field("link"), "expected either `link` or all of `eye`, `target`, `up`".into()));
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads an asset the scene names: next to a file scene first, then the bundled assets.
+    pub fn read_asset(&self, name: &str) -> Result<(PathBuf, String)> {
+        if let SceneSource::File(scene_path) = &self.source {
+            let dir = scene_path.parent().unwrap_or(Path::new("."));
+            for candidate in [dir.join(name), dir.join("../assets").join(name)] {
+                if candidate.is_file() {
+                    let text = std::fs::read_to_string(&candidate).map_err(|source| SimError::Io {
+                        path: candidate.clone(),
+                        source,
+                    })?;
+                    return Ok((candidate, text));
+                }
+            }
+        }
+        match bundled::asset(name) {
+            Some(text) => Ok((PathBuf::from(format!("<bundled>/assets/{name}")), text.to_string())),
+            None => Err(SimError::SceneValue {
+                path: self.path(),
+                field: "urdf".into(),
+                message: format!("asset `{name}` not found next to the scene, in ../assets, or among the bundled assets"),
+            }),
+        }
+    }
+}

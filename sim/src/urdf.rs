@@ -1,0 +1,249 @@
+//! URDF loading on top of rapier3d-urdf: parse, reject what would be silently dropped, and
+//! keep the link names, fixed frames and visuals that rapier does not carry.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use rapier3d::math::Pose;
+use rapier3d::prelude::*;
+use rapier3d_urdf::urdf_rs;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
+
+use crate::error::{Result, SimError};
+use crate::math::pose_from_xyz_rpy;
+
+/// A primitive or mesh shape of a visual.
+#[derive(Debug, Clone, PartialEq)]
+pub enum VisualGeometry {
+    /// Full extents (m).
+    Box([f32; 3]),
+    /// Radius and length along the local z axis.
+    Cylinder {
+        /// Radius (m).
+        radius: f32,
+        /// Length (m).
+        length: f32,
+    },
+    /// Radius.
+    Sphere(f32),
+    /// Radius and length of the cylindrical part along z.
+    Capsule {
+        /// Radius (m).
+        radius: f32,
+        /// Length (m).
+        length: f32,
+    },
+}
+
+/// A visual element of a link: geometry, pose in the link's body frame, colour.
+#[derive(Debug, Clone)]
+pub struct Visual {
+    /// Geometry.
+    pub geometry: VisualGeometry,
+    /// Pose in the frame of the rapier body carrying it.
+    pub body_from_visual: Pose,
+    /// RGBA colour from the URDF material (white if none).
+    pub rgba: [f32; 4],
+    /// The URDF link it belongs to.
+    pub link: String,
+}
+
+/// A URDF inserted into the physics world as one multibody.
+pub struct LoadedUrdf {
+    /// The file it came from (for messages).
+    pub path: PathBuf,
+    /// Link name -> rapier body, for links that became bodies.
+    pub bodies: BTreeMap<String, RigidBodyHandle>,
+    /// Link name -> its colliders.
+    pub colliders: BTreeMap<String, Vec<ColliderHandle>>,
+    /// Joint name -> multibody joint handle (moving and fixed joints that were kept).
+    pub joints: BTreeMap<String, MultibodyJointHandle>,
+    /// Link name -> (body link name, pose of the link in that body's frame), for every link,
+    /// including the frame-only links rapier squeezed away (e.g. `tcp`).
+    pub frames: BTreeMap<String, (String, Pose)>,
+    /// All visuals, attached to bodies.
+    pub visuals: Vec<(RigidBodyHandle, Visual)>,
+}
+
+/// Parses URDF text and checks it uses only what playtable supports.
+pub fn parse(path: &Path, text: &str) -> Result<urdf_rs::Robot> {
+    let robot = urdf_rs::read_from_string(text).map_err(|e| SimError::Urdf {
+        path: path.to_path_buf(),
+        message: format!("cannot parse URDF: {e}"),
+    })?;
+    for link in &robot.links {
+        let geoms = link
+            .collision
+            .iter()
+            .map(|c| &c.geometry)
+            .chain(link.visual.iter().map(|v| &v.geometry));
+        for g in geoms {
+            if let urdf_rs::Geometry::Mesh { filename, .. } = g {
+                // rapier3d-urdf drops meshes it cannot load without a word; refuse instead.
+                return Err(SimError::Urdf {
+                    path: path.to_path_buf(),
+                    message: format!(
+                        "link `{}`: mesh geometry `{filename}` is not supported yet; use box, cylinder, sphere or capsule",
+                        link.name
+                    ),
+                });
+            }
+        }
+    }
+    Ok(robot)
+}
+
+fn visual_geometry(g: &urdf_rs::Geometry) -> Option<VisualGeometry> {
+    match g {
+        urdf_rs::Geometry::Box { size } => Some(VisualGeometry::Box([size[0] as f32, size[1] as f32, size[2] as f32])),
+        urdf_rs::Geometry::Cylinder { radius, length } => Some(VisualGeometry::Cylinder {
+            radius: *radius as f32,
+            length: *length as f32,
+        }),
+        urdf_rs::Geometry::Capsule { radius, length } => Some(VisualGeometry::Capsule {
+            radius: *radius as f32,
+            length: *length as f32,
+        }),
+        urdf_rs::Geometry::Sphere { radius } => Some(VisualGeometry::Sphere(*radius as f32)),
+        urdf_rs::Geometry::Mesh { .. } => None,
+    }
+}
+
+fn origin_pose(o: &urdf_rs::Pose) -> Pose {
+    pose_from_xyz_rpy([o.xyz[0], o.xyz[1], o.xyz[2]], [o.rpy[0], o.rpy[1], o.rpy[2]])
+}
+
+/// Inserts a parsed URDF as a multibody (roots fixed) placed at `world_from_base`.
+#[allow(clippy::too_many_arguments)]
+pub fn insert(
+    path: &Path,
+    robot: &urdf_rs::Robot,
+    world_from_base: Pose,
+    body_blueprint: RigidBodyBuilder,
+    collider_blueprint: ColliderBuilder,
+    world: &mut PhysicsWorld,
+) -> Result<LoadedUrdf> {
+    let options = UrdfLoaderOptions {
+        make_roots_fixed: true,
+        shift: world_from_base,
+        rigid_body_blueprint: body_blueprint,
+        collider_blueprint,
+        ..Default::default()
+    };
+    let urdf_robot = UrdfRobot::from_robot(robot, options, Path::new("."));
+    let link_names: Vec<String> = urdf_robot
+        .links
+        .iter()
+        .map(|l| robot.links[l.urdf_link_index].name.clone())
+        .collect();
+    let joint_names: Vec<String> = urdf_robot
+        .joints
+        .iter()
+        .map(|j| robot.joints[j.urdf_joint_index].name.clone())
+        .collect();
+    let handles = urdf_robot.insert_using_multibody_joints(
+        &mut world.bodies,
+        &mut world.colliders,
+        &mut world.multibody_joints,
+        UrdfMultibodyOptions::DISABLE_SELF_CONTACTS,
+    );
+    let mut bodies = BTreeMap::new();
+    let mut colliders = BTreeMap::new();
+    for (name, h) in link_names.iter().zip(&handles.links) {
+        bodies.insert(name.clone(), h.body);
+        colliders.insert(name.clone(), h.colliders.iter().map(|c| c.handle).collect());
+    }
+    let mut joints = BTreeMap::new();
+    for (name, h) in joint_names.iter().zip(&handles.joints) {
+        if let Some(j) = h.joint {
+            joints.insert(name.clone(), j);
+        }
+    }
+    // Frames of every link relative to the nearest ancestor that is a body.
+    let mut frames = BTreeMap::new();
+    for link in &robot.links {
+        let mut offset = Pose::IDENTITY;
+        let mut current = link.name.clone();
+        let mut guard = 0;
+        while !bodies.contains_key(&current) {
+            let Some(j) = robot.joints.iter().find(|j| j.child.link == current) else {
+                break;
+            };
+            offset = origin_pose(&j.origin) * offset;
+            current = j.parent.link.clone();
+            guard += 1;
+            if guard > robot.joints.len() {
+                break;
+            }
+        }
+        if bodies.contains_key(&current) {
+            frames.insert(link.name.clone(), (current, offset));
+        }
+    }
+    let materials: BTreeMap<String, [f32; 4]> = robot
+        .materials
+        .iter()
+        .filter_map(|m| m.color.as_ref().map(|c| (m.name.clone(), c.rgba.0.map(|x| x as f32))))
+        .collect();
+    let mut visuals = Vec::new();
+    for link in &robot.links {
+        let Some((body_link, body_from_link)) = frames.get(&link.name) else {
+            continue;
+        };
+        let body = bodies[body_link];
+        for v in &link.visual {
+            let Some(geometry) = visual_geometry(&v.geometry) else {
+                continue;
+            };
+            let rgba = v
+                .material
+                .as_ref()
+                .and_then(|m| {
+                    m.color
+                        .as_ref()
+                        .map(|c| c.rgba.0.map(|x| x as f32))
+                        .or_else(|| materials.get(&m.name).copied())
+                })
+                .unwrap_or([1.0, 1.0, 1.0, 1.0]);
+            visuals.push((
+                body,
+                Visual {
+                    geometry,
+                    body_from_visual: *body_from_link * origin_pose(&v.origin),
+                    rgba,
+                    link: link.name.clone(),
+                },
+            ));
+        }
+    }
+    Ok(LoadedUrdf {
+        path: path.to_path_buf(),
+        bodies,
+        colliders,
+        joints,
+        frames,
+        visuals,
+    })
+}
+
+impl LoadedUrdf {
+    /// The multibody joint of a named joint, or an error naming the file.
+    pub fn joint(&self, name: &str) -> Result<MultibodyJointHandle> {
+        self.joints.get(name).copied().ok_or_else(|| SimError::Urdf {
+            path: self.path.clone(),
+            message: format!(
+                "no moving joint named `{name}` (joints: {})",
+                self.joints.keys().cloned().collect::<Vec<_>>().join(", ")
+            ),
+        })
+    }
+
+    /// The body a named link is attached to and the link's pose in it.
+    pub fn frame(&self, link: &str) -> Result<(RigidBodyHandle, Pose)> {
+        let (body_link, pose) = self.frames.get(link).ok_or_else(|| SimError::Urdf {
+            path: self.path.clone(),
+            message: format!("no link named `{link}`"),
+        })?;
+        Ok((self.bodies[body_link], *pose))
+    }
+}

@@ -1,0 +1,566 @@
+//! The physics world of one scene: robot, desk with articulated parts and lights, blocks.
+
+use std::collections::{BTreeSet, HashMap};
+
+use rapier3d::math::{Pose, Rotation, Vector};
+use rapier3d::prelude::*;
+use serde::Serialize;
+
+use crate::action::Action;
+use crate::contacts::{BodyRef, ContactRef, ContactSet};
+use crate::error::{Result, SimError};
+use crate::joints;
+use crate::layout;
+use crate::math::{euler_from_quat, quat_from_euler};
+use crate::robot::Robot;
+use crate::scene::Scene;
+use crate::urdf::{self, LoadedUrdf, Visual, VisualGeometry};
+
+/// Length of `robot_obs`.
+pub const ROBOT_OBS_LEN: usize = 15;
+
+/// Length of `scene_obs` for a scene with `n` blocks (24 for CALVIN's three).
+pub fn scene_obs_len(n_blocks: usize) -> usize {
+    6 + 6 * n_blocks
+}
+
+/// The articulated desk parts in scene_obs order.
+struct Desk {
+    urdf: LoadedUrdf,
+    door: MultibodyJointHandle,
+    drawer: MultibodyJointHandle,
+    button: MultibodyJointHandle,
+    switch: MultibodyJointHandle,
+    ranges: [[f32; 2]; 4],
+}
+
+struct Block {
+    body: RigidBodyHandle,
+    half_extents: [f32; 3],
+}
+
+/// Logical light state (spec 1.5): not a physics quantity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Lights {
+    /// LED on (green).
+    pub led: bool,
+    /// Bulb on (yellow).
+    pub bulb: bool,
+    button_was_pressed: bool,
+}
+
+/// State of one block in a snapshot.
+#[derive(Debug, Clone, Serialize)]
+pub struct BlockSnapshot {
+    /// Block name.
+    pub name: String,
+    /// Centre position.
+    pub position: [f32; 3],
+    /// Orientation quaternion (x, y, z, w).
+    pub quaternion: [f32; 4],
+    /// Linear velocity.
+    pub linvel: [f32; 3],
+    /// Angular velocity.
+    pub angvel: [f32; 3],
+    /// What it touches.
+    pub contacts: ContactSet,
+}
+
+/// Everything the task checks read (spec 5.1), taken after a control step.
+#[derive(Debug, Clone, Serialize)]
+pub struct Snapshot {
+    /// Blocks in scene order.
+    pub blocks: Vec<BlockSnapshot>,
+    /// What the robot touches.
+    pub robot_contacts: ContactSet,
+    /// Door, drawer, button, switch joint values.
+    pub joints: [f32; 4],
+    /// Light state.
+    pub lights: Lights,
+}
+
+/// A visual placed in the world, for a renderer.
+#[derive(Debug, Clone)]
+pub struct PlacedVisual {
+    /// Geometry.
+    pub geometry: VisualGeometry,
+    /// World pose.
+    pub world_from_visual: Pose,
+    /// RGBA colour.
+    pub rgba: [f32; 4],
+}
+
+/// The simulated play table.
+pub struct World {
+    /// The scene it was built from.
+    pub scene: Scene,
+    /// The rapier world.
+    pub phys: PhysicsWorld,
+    /// The robot and its controller.
+    pub robot: Robot,
+    robot_urdf: LoadedUrdf,
+    desk: Desk,
+    blocks: Vec<Block>,
+    block_visuals: Vec<(RigidBodyHandle, Visual)>,
+    lights: Lights,
+    owners: HashMap<ColliderHandle, ContactRef>,
+    steps: u64,
+}
+
+fn multiply_friction(b: ColliderBuilder, friction: f32) -> ColliderBuilder {
+    b.friction(friction).friction_combine_rule(CoefficientCombineRule::Multiply).restitution(0.0)
+}
+
+impl World {
+    /// Builds the world of a scene, in its neutral state (robot neutral, parts at 0, blocks
+    /// from the seed-0 random layout).
+    pub fn new(scene: &Scene) -> Result<World> {
+        let mut phys = PhysicsWorld::new();
+        let p = &scene.physics;
+        phys.gravity = Vector::from(p.gravity);
+        {
+            let ip = &mut phys.integration_parameters;
+            ip.dt = p.timestep;
+            ip.length_unit = p.length_unit;
+            ip.contact_softness.natural_frequency = p.contact_natural_frequency;
+            ip.static_contact_softness.natural_frequency = p.static_contact_natural_frequency;
+            ip.num_solver_iterations = p.solver_iterations;
+            // Contacts must be reported out to the snapshot distance.
+            let need = 2.0 * p.contact_distance / p.length_unit;
+            ip.normalized_prediction_distance = ip.normalized_prediction_distance.max(need);
+        }
+        let mut owners = HashMap::new();
+
+        // Floor: a big box whose top face is z = 0.
+        let floor = phys.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -5.0)));
+        let fc = phys.colliders.insert_with_parent(
+            multiply_friction(ColliderBuilder::cuboid(100.0, 100.0, 5.0), 1.0),
+            floor,
+            &mut phys.bodies,
+        );
+        owners.insert(fc, ContactRef { body: BodyRef::Floor, link: "base_link".into() });
+
+        // Robot: gravity-compensated, never asleep.
+        let r = &scene.robot;
+        let (rpath, rtext) = scene.read_asset(&r.urdf)?;
+        let rdesc = urdf::parse(&rpath, &rtext)?;
+        let base = Pose::from_parts(Vector::from(r.base_position), quat_from_euler([0.0, 0.0, r.base_yaw]));
+        let robot_urdf = urdf::insert(
+            &rpath,
+            &rdesc,
+            base,
+            RigidBodyBuilder::dynamic().gravity_scale(0.0).can_sleep(false),
+            multiply_friction(ColliderBuilder::default().density(0.0), r.control.friction),
+            &mut phys,
+        )?;
+        for (link, cols) in &robot_urdf.colliders {
+            for c in cols {
+                owners.insert(*c, ContactRef { body: BodyRef::Robot, link: link.clone() });
+            }
+        }
+        for fj in &r.control.finger_joints {
+            let child = rdesc.joints.iter().find(|j| &j.name == fj).map(|j| j.child.link.clone());
+            for c in child.and_then(|l| robot_urdf.colliders.get(&l)).into_iter().flatten() {
+                if let Some(col) = phys.colliders.get_mut(*c) {
+                    col.set_friction(r.control.finger_friction);
+                }
+            }
+        }
+        let robot = Robot::new(&robot_urdf, &r.control, &mut phys)?;
+
+        // Desk.
+        let d = &scene.desk;
+        let (dpath, dtext) = scene.read_asset(&d.urdf)?;
+        let ddesc = urdf::parse(&dpath, &dtext)?;
+        let desk_urdf = urdf::insert(
+            &dpath,
+            &ddesc,
+            Pose::from_translation(Vector::from(d.position)),
+            RigidBodyBuilder::dynamic().can_sleep(false),
+            multiply_friction(ColliderBuilder::default().density(0.0), d.friction),
+            &mut phys,
+        )?;
+        for (link, cols) in &desk_urdf.colliders {
+            for c in cols {
+                owners.insert(*c, ContactRef { body: BodyRef::Desk, link: link.clone() });
+            }
+        }
+        let parts = &d.parts;
+        let range = |name: &str| -> Result<[f32; 2]> {
+            let j = ddesc.joints.iter().find(|j| j.name == name).ok_or_else(|| SimError::Urdf {
+                path: dpath.clone(),
+                message: format!("no joint named `{name}`"),
+            })?;
+            Ok([j.limit.lower as f32, j.limit.upper as f32])
+        };
+        let desk = Desk {
+            door: desk_urdf.joint(&parts.door_joint)?,
+            drawer: desk_urdf.joint(&parts.drawer_joint)?,
+            button: desk_urdf.joint(&parts.button_joint)?,
+            switch: desk_urdf.joint(&parts.switch_joint)?,
+            ranges: [
+                range(&parts.door_joint)?,
+                range(&parts.drawer_joint)?,
+                range(&parts.button_joint)?,
+                range(&parts.switch_joint)?,
+            ],
+            urdf: desk_urdf,
+        };
+        // Door, drawer and switch stay where they are left, braking with a bounded force;
+        // the button springs back to 0.
+        for h in [desk.door, desk.drawer, desk.switch] {
+            let (data, axis) = joints::data_mut(&mut phys.multibody_joints, h);
+            data.set_motor_model(axis, MotorModel::ForceBased);
+            data.set_motor_velocity(axis, 0.0, 1000.0);
+            data.set_motor_max_force(axis, parts.brake_force);
+        }
+        {
+            let (data, axis) = joints::data_mut(&mut phys.multibody_joints, desk.button);
+            data.set_motor_model(axis, MotorModel::ForceBased);
+            data.set_motor_position(axis, 0.0, parts.button_stiffness, 20.0);
+            data.set_motor_max_force(axis, parts.button_force);
+        }
+
+        // Blocks: one dynamic body each, geometry from its URDF, mass and friction from the scene.
+        let mut blocks = Vec::new();
+        let mut block_visuals = Vec::new();
+        for (i, b) in scene.blocks.iter().enumerate() {
+            let (bpath, btext) = scene.read_asset(&b.urdf)?;
+            let bdesc = urdf::parse(&bpath, &btext)?;
+            let link = match bdesc.links.as_slice() {
+                [link] => link,
+                _ => {
+                    return Err(SimError::Urdf {
+                        path: bpath,
+                        message: format!("a block URDF must have exactly one link, found {}", bdesc.links.len()),
+                    })
+                }
+            };
+            let boxes: Vec<_> = link
+                .collision
+                .iter()
+                .filter_map(|c| match &c.geometry {
+                    rapier3d_urdf::urdf_rs::Geometry::Box { size } => Some([size[0] as f32 / 2.0, size[1] as f32 / 2.0, size[2] as f32 / 2.0]),
+                    _ => None,
+                })
+                .collect();
+            let [half] = boxes.as_slice() else {
+                return Err(SimError::Urdf {
+                    path: bpath,
+                    message: "a block URDF must have exactly one <box> collision".into(),
+                });
+            };
+            let body = phys.bodies.insert(RigidBodyBuilder::dynamic().can_sleep(false));
+            let col = phys.colliders.insert_with_parent(
+                multiply_friction(ColliderBuilder::cuboid(half[0], half[1], half[2]), b.friction).mass(b.mass),
+                body,
+                &mut phys.bodies,
+            );
+            owners.insert(col, ContactRef { body: BodyRef::Block(i), link: "base_link".into() });
+            block_visuals.push((
+                body,
+                Visual {
+                    geometry: VisualGeometry::Box(half.map(|h| 2.0 * h)),
+                    body_from_visual: Pose::IDENTITY,
+                    rgba: [b.color[0], b.color[1], b.color[2], 1.0],
+                    link: b.name.clone(),
+                },
+            ));
+            blocks.push(Block { body, half_extents: *half });
+        }
+
+        let mut world = World {
+            scene: scene.clone(),
+            phys,
+            robot,
+            robot_urdf,
+            desk,
+            blocks,
+            block_visuals,
+            lights: Lights { led: false, bulb: false, button_was_pressed: false },
+            owners,
+            steps: 0,
+        };
+        world.reset_random(0)?;
+        Ok(world)
+    }
+
+    /// Number of blocks.
+    pub fn num_blocks(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// Control steps taken since the world was built.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Lower and upper limits of door, drawer, button and switch.
+    pub fn part_ranges(&self) -> [[f32; 2]; 4] {
+        self.desk.ranges
+    }
+
+    /// The current light state.
+    pub fn lights(&self) -> Lights {
+        self.lights
+    }
+
+    /// One 30 Hz control step: controller, `substeps` physics steps, then the light logic.
+    pub fn step(&mut self, action: &Action) {
+        self.robot.apply(&mut self.phys, action);
+        for _ in 0..self.scene.physics.substeps {
+            self.phys.step();
+        }
+        self.update_lights();
+        self.steps += 1;
+    }
+
+    fn update_lights(&mut self) {
+        let [_, _, button, switch] = self.part_positions();
+        let [_, _, brange, srange] = self.desk.ranges;
+        let pressed = button > 0.5 * (brange[0] + brange[1]);
+        if pressed && !self.lights.button_was_pressed {
+            self.lights.led = !self.lights.led;
+        }
+        self.lights.button_was_pressed = pressed;
+        self.lights.bulb = switch > 0.5 * (srange[0] + srange[1]);
+    }
+
+    /// Door, drawer, button and switch joint values.
+    pub fn part_positions(&self) -> [f32; 4] {
+        let m = &self.phys.multibody_joints;
+        [self.desk.door, self.desk.drawer, self.desk.button, self.desk.switch].map(|h| joints::position(m, h))
+    }
+
+    /// CALVIN's `robot_obs` (spec 3.1).
+    pub fn robot_obs(&self) -> [f32; ROBOT_OBS_LEN] {
+        let tcp = self.robot.tcp(&self.phys);
+        let e = euler_from_quat(tcp.rotation);
+        let q = self.robot.joint_positions(&self.phys);
+        let mut o = [0.0; ROBOT_OBS_LEN];
+        o[0..3].copy_from_slice(&tcp.position.to_array());
+        o[3..6].copy_from_slice(&e);
+        o[6] = self.robot.gripper_width(&self.phys);
+        o[7..14].copy_from_slice(&q);
+        o[14] = self.robot.gripper_action;
+        o
+    }
+
+    /// CALVIN's `scene_obs` (spec 3.2), blocks in scene order (red, blue, pink).
+    pub fn scene_obs(&self) -> Vec<f32> {
+        let mut o = Vec::with_capacity(scene_obs_len(self.blocks.len()));
+        o.extend_from_slice(&self.part_positions());
+        o.push(self.lights.bulb as u8 as f32);
+        o.push(self.lights.led as u8 as f32);
+        for b in &self.blocks {
+            let pose = self.phys.bodies[b.body].position();
+            o.extend_from_slice(&pose.translation.to_array());
+            o.extend_from_slice(&euler_from_quat(pose.rotation));
+        }
+        o
+    }
+
+    /// Resets from CALVIN state vectors as its eval does (spec 6.5): arm joints and finger
+    /// width from `robot_obs` (the TCP fields are informational; the gripper command is taken
+    /// from index 14), the scene from `scene_obs`, then one physics step.
+    pub fn reset_from_obs(&mut self, robot_obs: &[f32], scene_obs: &[f32]) -> Result<()> {
+        check_vector("robot_obs", robot_obs, ROBOT_OBS_LEN)?;
+        check_vector("scene_obs", scene_obs, scene_obs_len(self.blocks.len()))?;
+        let arm: [f32; 7] = robot_obs[7..14].try_into().unwrap_or_default();
+        self.robot.reset(&mut self.phys, arm, robot_obs[6], robot_obs[14]);
+        let m = [self.desk.door, self.desk.drawer, self.desk.button, self.desk.switch];
+        let targets: Vec<_> = m.iter().copied().zip(scene_obs[0..4].iter().copied()).collect();
+        joints::set_positions(&mut self.phys, &targets);
+        self.lights.bulb = scene_obs[4] > 0.5;
+        self.lights.led = scene_obs[5] > 0.5;
+        let brange = self.desk.ranges[2];
+        // HEAD behaviour: the button's state is synced at reset, so one press is one toggle.
+        self.lights.button_was_pressed = scene_obs[2] > 0.5 * (brange[0] + brange[1]);
+        for (i, b) in self.blocks.iter().enumerate() {
+            let s = &scene_obs[6 + 6 * i..12 + 6 * i];
+            let pose = Pose::from_parts(Vector::new(s[0], s[1], s[2]), quat_from_euler([s[3], s[4], s[5]]));
+            let body = &mut self.phys.bodies[b.body];
+            body.set_position(pose, true);
+            body.set_linvel(Vector::ZERO, true);
+            body.set_angvel(Vector::ZERO, true);
+        }
+        self.phys.step();
+        Ok(())
+    }
+
+    /// Resets to the neutral robot, parts at 0, lights off and a seeded random block layout.
+    pub fn reset_random(&mut self, seed: u64) -> Result<()> {
+        let halves: Vec<[f32; 3]> = self.blocks.iter().map(|b| b.half_extents).collect();
+        let placements = layout::sample(&self.scene, &halves, seed)?;
+        let mut robot_obs = [0.0; ROBOT_OBS_LEN];
+        robot_obs[6] = self.robot.control.gripper_open_width;
+        robot_obs[7..14].copy_from_slice(&self.scene.robot.neutral_joints);
+        robot_obs[14] = 1.0;
+        let mut scene_obs = vec![0.0; scene_obs_len(self.blocks.len())];
+        for (i, p) in placements.iter().enumerate() {
+            scene_obs[6 + 6 * i..9 + 6 * i].copy_from_slice(&p.position);
+            scene_obs[11 + 6 * i] = p.yaw;
+        }
+        self.reset_from_obs(&robot_obs, &scene_obs)
+    }
+
+    fn contacts_of(&self, colliders: &[ColliderHandle]) -> ContactSet {
+        let threshold = self.scene.physics.contact_distance;
+        let mut out = BTreeSet::new();
+        for &c in colliders {
+            for pair in self.phys.narrow_phase.contact_pairs_with(c) {
+                let other = if pair.collider1 == c { pair.collider2 } else { pair.collider1 };
+                let touching = pair
+                    .manifolds()
+                    .iter()
+                    .any(|m| m.points.iter().any(|p| p.dist < threshold));
+                if touching {
+                    if let Some(owner) = self.owners.get(&other) {
+                        out.insert(owner.clone());
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The contact snapshot the task checks compare.
+    pub fn snapshot(&self) -> Snapshot {
+        let mut robot_cols = Vec::new();
+        for cols in self.robot_urdf.colliders.values() {
+            robot_cols.extend_from_slice(cols);
+        }
+        let robot_contacts = self.contacts_of(&robot_cols).into_iter().filter(|c| c.body != BodyRef::Robot).collect();
+        let blocks = self
+            .blocks
+            .iter()
+            .zip(&self.scene.blocks)
+            .map(|(b, cfg)| {
+                let body = &self.phys.bodies[b.body];
+                let cols: Vec<ColliderHandle> = body.colliders().to_vec();
+                let pose = body.position();
+                BlockSnapshot {
+                    name: cfg.name.clone(),
+                    position: pose.translation.to_array(),
+                    quaternion: pose.rotation.to_array(),
+                    linvel: body.linvel().to_array(),
+                    angvel: body.angvel().to_array(),
+                    contacts: self.contacts_of(&cols),
+                }
+            })
+            .collect();
+        Snapshot { blocks, robot_contacts, joints: self.part_positions(), lights: self.lights }
+    }
+
+    /// World pose of a robot link (including frame-only links such as `tcp` and `gripper_cam`).
+    pub fn robot_link_pose(&self, link: &str) -> Result<Pose> {
+        let (body, body_from_link) = self.robot_urdf.frame(link)?;
+        Ok(*self.phys.bodies[body].position() * body_from_link)
+    }
+
+    /// Every visual of the world at its current pose, lights coloured by their state.
+    pub fn visuals(&self) -> Vec<PlacedVisual> {
+        let d = &self.scene.desk;
+        let lights = &d.lights;
+        let front_links = [self.desk_child_link(&d.parts.door_joint), self.desk_child_link(&d.parts.drawer_joint)];
+        let mut out = Vec::new();
+        let all = self
+            .robot_urdf
+            .visuals
+            .iter()
+            .map(|v| (v, false))
+            .chain(self.desk.urdf.visuals.iter().map(|v| (v, true)))
+            .chain(self.block_visuals.iter().map(|v| (v, false)));
+        for ((body, v), is_desk) in all {
+            let mut rgba = v.rgba;
+            if is_desk {
+                let rgb = if v.link == lights.led_link {
+                    if self.lights.led { lights.led_on } else { lights.off }
+                } else if v.link == lights.bulb_link {
+                    if self.lights.bulb { lights.bulb_on } else { lights.off }
+                } else if front_links.iter().any(|l| l.as_deref() == Some(v.link.as_str())) {
+                    d.front_color
+                } else if rgba[0] > 0.3 && rgba[0] > rgba[2] + 0.1 {
+                    // Wood-coloured parts (desk body, shelf) take the scene's desk colour.
+                    d.color
+                } else {
+                    [rgba[0], rgba[1], rgba[2]]
+                };
+                rgba = [rgb[0], rgb[1], rgb[2], rgba[3]];
+            }
+            out.push(PlacedVisual {
+                geometry: v.geometry.clone(),
+                world_from_visual: *self.phys.bodies[*body].position() * v.body_from_visual,
+                rgba,
+            });
+        }
+        out
+    }
+
+    fn desk_child_link(&self, joint: &str) -> Option<String> {
+        self.desk
+            .urdf
+            .joints
+            .get(joint)
+            .and_then(|h| self.phys.multibody_joints.get(*h))
+            .and_then(|(mb, l)| mb.link(l).map(|l| l.rigid_body_handle()))
+            .and_then(|rb| self.desk.urdf.bodies.iter().find(|(_, b)| **b == rb).map(|(n, _)| n.clone()))
+    }
+
+    /// A hash of every body pose and velocity, every joint coordinate and the controller and
+    /// light state: equal hashes mean bit-identical states.
+    pub fn state_hash(&self) -> u64 {
+        let mut h = Fnv::default();
+        for (_, b) in self.phys.bodies.iter() {
+            let p = b.position();
+            h.floats(&p.translation.to_array());
+            h.floats(&p.rotation.to_array());
+            h.floats(&b.linvel().to_array());
+            h.floats(&b.angvel().to_array());
+        }
+        h.floats(&self.robot_obs());
+        h.floats(&self.scene_obs());
+        h.floats(&self.robot.target_position.to_array());
+        h.floats(&self.robot.target_euler);
+        h.bytes(&[self.lights.led as u8, self.lights.bulb as u8, self.lights.button_was_pressed as u8]);
+        h.0
+    }
+
+    /// The rotation of block `i`.
+    pub fn block_rotation(&self, i: usize) -> Rotation {
+        self.phys.bodies[self.blocks[i].body].position().rotation
+    }
+}
+
+fn check_vector(what: &'static str, v: &[f32], len: usize) -> Result<()> {
+    if v.len() != len {
+        return Err(SimError::InvalidState { what, message: format!("expected {len} numbers, got {}", v.len()) });
+    }
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(SimError::InvalidState { what, message: format!("element {i} is not a finite number") });
+    }
+    Ok(())
+}
+
+/// FNV-1a, 64 bit: a hash that is the same on every run and machine.
+struct Fnv(u64);
+
+impl Default for Fnv {
+    fn default() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv {
+    fn bytes(&mut self, b: &[u8]) {
+        for x in b {
+            self.0 ^= *x as u64;
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    fn floats(&mut self, v: &[f32]) {
+        for x in v {
+            self.bytes(&x.to_bits().to_le_bytes());
+        }
+    }
+}
