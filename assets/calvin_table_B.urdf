@@ -54,8 +54,8 @@
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.2388"/><inertia ixx="0.0009552" ixy="0" ixz="0" iyy="0.0009552" iyz="0" izz="0.0009552"/></inertial>
     <visual><origin xyz="0 0 0.0125" rpy="1.0472 0 0"/><geometry><box size="0.12 0.03 0.025"/></geometry><material name="gray"/></visual>
     <collision><origin xyz="0 0 0.0125" rpy="1.0472 0 0"/><geometry><box size="0.12 0.03 0.025"/></geometry></collision>
-    <visual><origin xyz="0 -0.022 0.03" rpy="1.0472 0 0"/><geometry><box size="0.03 0.03 0.04"/></geometry><material name="gray"/></visual>
-    <collision><origin xyz="0 -0.022 0.03" rpy="1.0472 0 0"/><geometry><box size="0.03 0.03 0.04"/></geometry></collision>
+    <visual><origin xyz="-0.045 -0.02 0.045" rpy="0 0 0"/><geometry><box size="0.03 0.03 0.05"/></geometry><material name="gray"/></visual>
+    <collision><origin xyz="-0.045 -0.02 0.045" rpy="0 0 0"/><geometry><box size="0.03 0.03 0.05"/></geometry></collision>
   </link>
   <joint name="base__switch" type="prismatic">
     <parent link="base_link"/><child link="switch_link"/>

@@ -102,8 +102,16 @@
   </joint>
   <link name="panda_leftfinger">
     <inertial><origin xyz="0 0.006 0.05" rpy="0 0 0"/><mass value="0.1"/><inertia ixx="7.8963e-05" ixy="0" ixz="0" iyy="8.10963e-05" iyz="0" izz="4.53333e-06"/></inertial>
-    <visual><origin xyz="0 0.006 0.0483" rpy="0 0 0"/><geometry><box size="0.02 0.012 0.0966"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="0 0.006 0.0483" rpy="0 0 0"/><geometry><box size="0.02 0.012 0.0966"/></geometry></collision>
+    <visual><origin xyz="0 0.006 0.023" rpy="0 0 0"/><geometry><box size="0.02 0.012 0.046"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0 0.006 0.023" rpy="0 0 0"/><geometry><box size="0.02 0.012 0.046"/></geometry></collision>
+    <visual><origin xyz="-0.005 0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="-0.005 0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
+    <visual><origin xyz="-0.005 0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="-0.005 0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
+    <visual><origin xyz="0.005 0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0.005 0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
+    <visual><origin xyz="0.005 0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0.005 0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
   </link>
   <joint name="panda_finger_joint1" type="prismatic">
     <parent link="panda_hand"/><child link="panda_leftfinger"/>
@@ -113,8 +121,16 @@
   </joint>
   <link name="panda_rightfinger">
     <inertial><origin xyz="0 -0.006 0.05" rpy="0 0 0"/><mass value="0.1"/><inertia ixx="7.8963e-05" ixy="0" ixz="0" iyy="8.10963e-05" iyz="0" izz="4.53333e-06"/></inertial>
-    <visual><origin xyz="0 -0.006 0.0483" rpy="0 0 0"/><geometry><box size="0.02 0.012 0.0966"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="0 -0.006 0.0483" rpy="0 0 0"/><geometry><box size="0.02 0.012 0.0966"/></geometry></collision>
+    <visual><origin xyz="0 -0.006 0.023" rpy="0 0 0"/><geometry><box size="0.02 0.012 0.046"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0 -0.006 0.023" rpy="0 0 0"/><geometry><box size="0.02 0.012 0.046"/></geometry></collision>
+    <visual><origin xyz="-0.005 -0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="-0.005 -0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
+    <visual><origin xyz="-0.005 -0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="-0.005 -0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
+    <visual><origin xyz="0.005 -0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0.005 -0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
+    <visual><origin xyz="0.005 -0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0.005 -0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
   </link>
   <joint name="panda_finger_joint2" type="prismatic">
     <parent link="panda_hand"/><child link="panda_rightfinger"/>

@@ -115,9 +115,16 @@ def panda():
     # equals the sum of the two joint values (robot_obs[6]).
     t = 0.012  # finger thickness along the closing axis
     for k, sign in ((1, 1), (2, -1)):
-        parts = [("box", (0.02, t, 0.0966), (0, sign * t / 2, 0.0483), (0, 0, 0))]
-        s += link(f"panda_leftfinger" if k == 1 else "panda_rightfinger", shapes(parts, "dark"), 0.1, com=(0, sign * t / 2, 0.05),
-                  diag=box_inertia(0.1, 0.02, t, 0.0966))
+        # The finger body, then the pad as a 2x2 grid of boxes. Separate colliders give rapier
+        # separate friction anchors, which is what stops a pinched block from pivoting about
+        # the closing axis (one manifold per finger has no torsional friction against a
+        # multibody link).
+        parts = [("box", (0.02, t, 0.046), (0, sign * t / 2, 0.023), (0, 0, 0))]
+        for px in (-0.005, 0.005):
+            for pz in (0.0577, 0.0827):
+                parts.append(("box", (0.0095, t, 0.0245), (px, sign * t / 2, pz), (0, 0, 0)))
+        s += link(f"panda_leftfinger" if k == 1 else "panda_rightfinger", shapes(parts, "dark"), FINGER_MASS, com=(0, sign * t / 2, 0.05),
+                  diag=box_inertia(FINGER_MASS, 0.02, t, 0.0966))
         s += joint(f"panda_finger_joint{k}", "prismatic", "panda_hand", "panda_leftfinger" if k == 1 else "panda_rightfinger",
                    (0, 0, 0.0584), (0, 0, 0), (0, sign, 0), (0.0, 0.04, 20, 0.2))
     s += link("tcp")
@@ -193,7 +200,7 @@ def desk(name, p):
 
     # Switch: a lever sliding up-and-back along the incline (world direction (0, 0.5, 0.866)).
     sw = [("box", (0.12, 0.03, 0.025), (0, 0, 0.0125), (pi / 3, 0, 0)),
-          ("box", (0.03, 0.03, 0.04), (0, -0.022, 0.03), (pi / 3, 0, 0))]
+          ("box", (0.03, 0.03, 0.05), (-0.045, -0.02, 0.045), (0, 0, 0))]  # upright knob, on the end nearer the robot
     s += link("switch_link", shapes(sw, "gray"), 0.2388)
     s += joint("base__switch", "prismatic", "base_link", "switch_link", (sx, 0.061, 0.495), (0, 0, 0), (0, 0.5, 0.8660254), (0, 0.088, 4, 1))
 
@@ -237,6 +244,7 @@ def desk(name, p):
 
 
 # ---------------------------------------------------------------- blocks (spec 1.6)
+FINGER_MASS = 0.1
 BLOCKS = {"small": 0.04, "middle": 0.056, "big": 0.08}
 
 

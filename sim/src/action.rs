@@ -147,7 +147,6 @@ mod tests {
     fn rejects_bad_actions() {
         for (text, needle) in [
             ("[1,0,0]", "expects 7 numbers, got 3"),
-            ("[1,0,0,0,0,0,1e999]", "not a finite number"),
             (r#"{"type":"fly","action":[1]}"#, "unknown action type `fly`"),
             (r#"{"type":"cartesian_abs","action":[0,0,0,0,0,0,0,1]}"#, "zero length"),
             ("nonsense", "expected a JSON array"),
@@ -156,5 +155,9 @@ mod tests {
             let e = Action::from_json(text).unwrap_err().to_string();
             assert!(e.contains(needle), "{text}: {e}");
         }
+        let e = Action::from_parts("cartesian_rel", &[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0, 1.0]).unwrap_err();
+        assert!(e.to_string().contains("element 1 is not a finite number"), "{e}");
+        let e = Action::from_parts("joint_abs", &[f64::INFINITY; 8]).unwrap_err();
+        assert!(e.to_string().contains("element 0 is not a finite number"), "{e}");
     }
 }

@@ -237,7 +237,9 @@ impl Robot {
         let (data, axis) = joints::data_mut(&mut world.multibody_joints, self.fingers[0]);
         // Force-based, so the squeeze force is the motor force limit whatever the finger mass.
         // The one motor drives both coupled fingers, so it gets twice the per-finger force.
-        data.set_motor_position(axis, target, 20000.0, 200.0);
+        // Stiff enough that the force limit, not the spring, sets the squeeze: a softer spring
+        // (2e4) let a 1 kg block work the fingers apart and slip out (measured).
+        data.set_motor_position(axis, target, 2.0e5, 200.0);
         data.set_motor_max_force(axis, 2.0 * force);
     }
 }

@@ -125,6 +125,9 @@ impl World {
             ip.contact_softness.natural_frequency = p.contact_natural_frequency;
             ip.static_contact_softness.natural_frequency = p.static_contact_natural_frequency;
             ip.num_solver_iterations = p.solver_iterations;
+            // One Coulomb cone per contact point: the simplified model lets a pinched block
+            // pivot between the fingers.
+            ip.friction_model = FrictionModel::Coulomb;
             // Contacts must be reported out to the snapshot distance.
             let need = 2.0 * p.contact_distance / p.length_unit;
             ip.normalized_prediction_distance = ip.normalized_prediction_distance.max(need);

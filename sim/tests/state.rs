@@ -1,0 +1,142 @@
+//! Resets, determinism and contact snapshots.
+
+use playtable_sim::{Action, BodyRef, Scene, World};
+use std::f32::consts::FRAC_PI_2;
+
+const EVAL_ROBOT_OBS: [f32; 15] = [
+    0.02586889, -0.2313129, 0.5712808, 3.09045411, -0.02908596, 1.50013585, 0.07999963, -1.21779124, 1.03987629,
+    2.11978254, -2.34205014, -0.87015899, 1.64119093, 0.55344928, 1.0,
+];
+
+/// The first state of CALVIN's published chain list (spec 6.5).
+const FIRST_EVAL_SCENE_OBS: [f32; 24] = [
+    0.28, 0.22, 0.0, 0.088, 1.0, 1.0, -0.24085166, 0.09240447, 0.46099001, 0.0, 0.0, 1.88594101, 0.22999541,
+    -0.11999514, 0.45999001, 0.0, 0.0, 1.48814344, 0.07034163, 0.09240447, 0.46099001, 0.0, 0.0, 1.46839869,
+];
+
+fn world() -> World {
+    World::new(&Scene::load("D").expect("scene D")).expect("world D")
+}
+
+#[test]
+fn reset_from_vectors_reproduces_them() {
+    let mut w = world();
+    w.reset_from_obs(&EVAL_ROBOT_OBS, &FIRST_EVAL_SCENE_OBS).unwrap();
+    let r = w.robot_obs();
+    for k in 0..15 {
+        assert!((r[k] - EVAL_ROBOT_OBS[k]).abs() < 2e-3, "robot_obs[{k}] {} vs {}", r[k], EVAL_ROBOT_OBS[k]);
+    }
+    let s = w.scene_obs();
+    for k in 0..24 {
+        // Blocks settle by up to about 1 mm after the reset's physics step, as in CALVIN.
+        assert!((s[k] - FIRST_EVAL_SCENE_OBS[k]).abs() < 2e-3, "scene_obs[{k}] {} vs {}", s[k], FIRST_EVAL_SCENE_OBS[k]);
+    }
+    // The blocks rest where they were put: red and pink on the shelf, blue on the desk top.
+    let snap = w.snapshot();
+    let on = |i: usize, link: &str| snap.blocks[i].contacts.iter().any(|c| c.body == BodyRef::Desk && c.link == link);
+    assert!(on(0, "plank_link"), "red contacts {:?}", snap.blocks[0].contacts);
+    assert!(on(1, "base_link"), "blue contacts {:?}", snap.blocks[1].contacts);
+    assert!(on(2, "plank_link"), "pink contacts {:?}", snap.blocks[2].contacts);
+    assert!(snap.robot_contacts.is_empty(), "robot touches {:?}", snap.robot_contacts);
+}
+
+#[test]
+fn a_block_in_the_open_drawer_rests_on_the_drawer() {
+    let mut w = world();
+    let mut s = FIRST_EVAL_SCENE_OBS;
+    // Drawer open (0.22): its floor top is at z 0.341, centre x 0.18, y -0.22 - 0.06.
+    s[12..18].copy_from_slice(&[0.18, -0.28, 0.362, 0.0, 0.0, FRAC_PI_2]);
+    w.reset_from_obs(&EVAL_ROBOT_OBS, &s).unwrap();
+    for _ in 0..10 {
+        w.step(&Action::hold());
+    }
+    let snap = w.snapshot();
+    let blue = &snap.blocks[1];
+    assert!(blue.contacts.iter().any(|c| c.link == "drawer_link"), "blue contacts {:?}", blue.contacts);
+    assert!(blue.position[2] > 0.35 && blue.position[2] < 0.37, "blue z {}", blue.position[2]);
+}
+
+#[test]
+fn random_resets_are_seeded_and_collision_free() {
+    let mut a = world();
+    let mut b = world();
+    a.reset_random(7).unwrap();
+    b.reset_random(7).unwrap();
+    assert_eq!(a.state_hash(), b.state_hash());
+    b.reset_random(8).unwrap();
+    assert_ne!(a.scene_obs(), b.scene_obs());
+    for seed in 0..20 {
+        a.reset_random(seed).unwrap();
+        let snap = a.snapshot();
+        for blk in &snap.blocks {
+            assert!(!blk.contacts.iter().any(|c| matches!(c.body, BodyRef::Block(_))), "seed {seed}: {:?}", blk.contacts);
+        }
+    }
+}
+
+fn rollout(seed: u64) -> Vec<u64> {
+    let mut w = world();
+    w.reset_random(seed).unwrap();
+    let mut hashes = Vec::new();
+    for i in 0..40 {
+        let t = i as f32 * 0.3;
+        w.step(&Action::CartesianRel([t.sin(), t.cos(), -0.5, 0.1, 0.0, -0.2, if i < 20 { 1.0 } else { -1.0 }]));
+        hashes.push(w.state_hash());
+    }
+    hashes
+}
+
+#[test]
+fn rollouts_are_bit_identical_in_one_process_and_across_threads() {
+    let a = rollout(3);
+    assert_eq!(a, rollout(3));
+    let handles: Vec<_> = (0..3).map(|_| std::thread::spawn(|| rollout(3))).collect();
+    for h in handles {
+        assert_eq!(a, h.join().unwrap());
+    }
+    assert_ne!(a, rollout(4));
+}
+
+/// The same rollout's final hash, checked against a second process (the test binary itself).
+#[test]
+fn rollouts_are_bit_identical_across_processes() {
+    if std::env::var("PLAYTABLE_CHILD").is_ok() {
+        println!("HASH={}", rollout(5).last().unwrap());
+        return;
+    }
+    let exe = std::env::current_exe().unwrap();
+    let out = std::process::Command::new(exe)
+        .args(["--exact", "rollouts_are_bit_identical_across_processes", "--nocapture"])
+        .env("PLAYTABLE_CHILD", "1")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let child: u64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("HASH="))
+        .unwrap_or_else(|| panic!("child printed no hash: {text}"))
+        .trim()
+        .parse()
+        .unwrap();
+    assert_eq!(child, *rollout(5).last().unwrap());
+}
+
+#[test]
+fn bad_reset_vectors_are_rejected() {
+    let mut w = world();
+    let e = w.reset_from_obs(&EVAL_ROBOT_OBS[..14], &FIRST_EVAL_SCENE_OBS).unwrap_err();
+    assert!(e.to_string().contains("robot_obs: expected 15 numbers, got 14"), "{e}");
+    let mut s = FIRST_EVAL_SCENE_OBS;
+    s[7] = f32::NAN;
+    let e = w.reset_from_obs(&EVAL_ROBOT_OBS, &s).unwrap_err();
+    assert!(e.to_string().contains("scene_obs: element 7 is not a finite number"), "{e}");
+}
+
+#[test]
+fn every_bundled_scene_builds() {
+    for name in Scene::bundled_names() {
+        let mut w = World::new(&Scene::load(name).unwrap()).unwrap_or_else(|e| panic!("scene {name}: {e}"));
+        w.step(&Action::hold());
+        assert_eq!(w.scene_obs().len(), 24);
+    }
+}
