@@ -1,1 +1,182 @@
-fn main() {}
+//! The `playtable` command line.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use playtable::files;
+use playtable::sim::{Action, Scene, World};
+use serde_json::json;
+
+#[derive(Parser)]
+#[command(name = "playtable", version, about = "CALVIN-like simulation and evaluation for robot manipulation")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Bodies, joints with ranges, cameras and surfaces of a scene.
+    Info {
+        /// Bundled scene name (A, B, C, D) or path to a scene .toml file.
+        #[arg(long, default_value = "D")]
+        scene: String,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Run an action file and write one JSON line per control step.
+    Rollout {
+        /// Bundled scene name or path.
+        #[arg(long, default_value = "D")]
+        scene: String,
+        /// Reset file {"robot_obs": [...15], "scene_obs": [...24]}; default: a seeded random layout.
+        #[arg(long)]
+        reset: Option<PathBuf>,
+        /// Seed of the random layout when no reset file is given.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Action file: JSON lines, each [7 numbers] or {"type": ..., "action": [...]}.
+        #[arg(long)]
+        actions: PathBuf,
+        /// Output file (JSON lines); default: standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Time one control step (8 physics substeps + IK + observation vectors).
+    Bench {
+        /// Bundled scene name or path.
+        #[arg(long, default_value = "D")]
+        scene: String,
+        /// Number of control steps to time.
+        #[arg(long, default_value_t = 2000)]
+        steps: usize,
+    },
+}
+
+fn main() {
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn load_world(spec: &str) -> Result<World> {
+    let scene = Scene::load(spec).with_context(|| format!("loading scene `{spec}`"))?;
+    World::new(&scene).with_context(|| format!("building the world of scene `{spec}`"))
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Info { scene, json } => info(&scene, json),
+        Command::Rollout { scene, reset, seed, actions, out } => rollout(&scene, reset.as_deref(), seed, &actions, out.as_deref()),
+        Command::Bench { scene, steps } => bench(&scene, steps),
+    }
+}
+
+fn info(spec: &str, as_json: bool) -> Result<()> {
+    let world = load_world(spec)?;
+    let s = &world.scene;
+    let names = ["door", "drawer", "button", "switch"];
+    let parts = &s.desk.parts;
+    let joints = [&parts.door_joint, &parts.drawer_joint, &parts.button_joint, &parts.switch_joint];
+    let ranges = world.part_ranges();
+    let report = json!({
+        "scene": s.name,
+        "description": s.description,
+        "source": s.path(),
+        "robot": {
+            "urdf": s.robot.urdf,
+            "base_position": s.robot.base_position,
+            "arm_joints": s.robot.control.arm_joints,
+            "ik_lower": s.robot.control.ik_lower,
+            "ik_upper": s.robot.control.ik_upper,
+            "neutral_joints": s.robot.neutral_joints,
+        },
+        "desk": { "urdf": s.desk.urdf, "position": s.desk.position },
+        "parts": names.iter().zip(joints).zip(ranges).map(|((n, j), r)| json!({"part": n, "joint": j, "range": r})).collect::<Vec<_>>(),
+        "blocks": s.blocks.iter().map(|b| json!({"name": b.name, "urdf": b.urdf, "color": b.color, "mass": b.mass, "friction": b.friction})).collect::<Vec<_>>(),
+        "surfaces": s.surfaces,
+        "cameras": s.cameras,
+        "physics": s.physics,
+    });
+    if as_json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    println!("scene {} — {}", s.name, s.description);
+    println!("  source: {}", s.path().display());
+    println!("robot {} at {:?}", s.robot.urdf, s.robot.base_position);
+    for (i, j) in s.robot.control.arm_joints.iter().enumerate() {
+        println!("  {j}: [{:.4}, {:.4}] rad, neutral {:.4}", s.robot.control.ik_lower[i], s.robot.control.ik_upper[i], s.robot.neutral_joints[i]);
+    }
+    println!("desk {}", s.desk.urdf);
+    for ((n, j), r) in names.iter().zip(joints).zip(ranges) {
+        println!("  {n:<7} {j}: [{:.3}, {:.3}] m", r[0], r[1]);
+    }
+    println!("blocks (scene_obs order)");
+    for b in &s.blocks {
+        println!("  {:<5} {} mass {} kg, friction {}", b.name, b.urdf, b.mass, b.friction);
+    }
+    println!("surfaces");
+    for (n, b) in &s.surfaces {
+        println!("  {n:<13} x [{:.2}, {:.2}]  y [{:.2}, {:.2}]  z {:.2}", b.min[0], b.max[0], b.min[1], b.max[1], b.min[2]);
+    }
+    println!("cameras");
+    for (n, c) in &s.cameras {
+        let mount = c.link.as_ref().map(|l| format!("on link {l}")).unwrap_or_else(|| "fixed".into());
+        println!("  {n:<8} {}x{}, fov {}°, near {}, far {}, {mount}", c.width, c.height, c.fov_deg, c.near, c.far);
+    }
+    Ok(())
+}
+
+fn rollout(spec: &str, reset: Option<&Path>, seed: u64, actions: &Path, out: Option<&Path>) -> Result<()> {
+    let actions = files::read_actions(actions)?;
+    let mut world = load_world(spec)?;
+    match reset {
+        Some(path) => {
+            let state = files::read_reset(path)?;
+            world
+                .reset_from_obs(&state.robot_obs, &state.scene_obs)
+                .with_context(|| format!("{}: cannot reset from this state", path.display()))?;
+        }
+        None => world.reset_random(seed).context("random reset")?,
+    }
+    match out {
+        Some(path) => files::write_atomically(path, |w| playtable::rollout::run(&mut world, &actions, w)),
+        None => {
+            let stdout = std::io::stdout();
+            let mut lock = stdout.lock();
+            playtable::rollout::run(&mut world, &actions, &mut lock)
+        }
+    }
+}
+
+fn bench(spec: &str, steps: usize) -> Result<()> {
+    let mut world = load_world(spec)?;
+    world.reset_random(0)?;
+    let mut times = Vec::with_capacity(steps);
+    let mut checksum = 0.0f32;
+    for i in 0..steps.max(1) {
+        let t = i as f32 * 0.05;
+        let a = Action::CartesianRel([t.sin() * 0.5, (t * 0.7).cos() * 0.5, (t * 0.3).sin() * 0.3, 0.0, 0.0, 0.2 * t.cos(), if (i / 60) % 2 == 0 { 1.0 } else { -1.0 }]);
+        let start = Instant::now();
+        world.step(&a);
+        let r = world.robot_obs();
+        let s = world.scene_obs();
+        times.push(start.elapsed().as_secs_f64() * 1e3);
+        checksum += r[0] + s[0];
+        if i % 300 == 299 {
+            world.reset_random(i as u64)?;
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    let q = |p: f64| times[((times.len() - 1) as f64 * p) as usize];
+    let mean = times.iter().sum::<f64>() / times.len() as f64;
+    println!("scene {}: {} control steps of {} physics substeps (+ IK + observation vectors)", world.scene.name, times.len(), world.scene.physics.substeps);
+    println!("  median {:.3} ms   p90 {:.3} ms   p99 {:.3} ms   mean {:.3} ms   ({:.0} steps/s on one core)", q(0.5), q(0.9), q(0.99), mean, 1e3 / mean);
+    println!("  (checksum {checksum:.3})");
+    Ok(())
+}

@@ -1,0 +1,93 @@
+//! Reading the user's input files and writing results atomically.
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use playtable_sim::Action;
+use serde::{Deserialize, Serialize};
+
+/// A reset file: `{"robot_obs": [15 numbers], "scene_obs": [24 numbers]}`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ResetState {
+    /// CALVIN's robot state vector.
+    pub robot_obs: Vec<f32>,
+    /// CALVIN's scene state vector.
+    pub scene_obs: Vec<f32>,
+}
+
+/// Reads a reset file.
+pub fn read_reset(path: &Path) -> Result<ResetState> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read reset file", path.display()))?;
+    // serde_json has no NaN or infinity literals, so finite numbers are all it can hold;
+    // lengths are checked by the world on reset.
+    serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{}: expected {{\"robot_obs\": [15 numbers], \"scene_obs\": [24 numbers]}}",
+            path.display()
+        )
+    })
+}
+
+/// Reads an action file: JSON lines, each a bare array of 7 numbers (relative, normalized) or
+/// `{"type": ..., "action": [...]}`. Blank lines are skipped.
+pub fn read_actions(path: &Path) -> Result<Vec<Action>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read action file", path.display()))?;
+    parse_actions(&text).with_context(|| format!("{}: invalid action file", path.display()))
+}
+
+/// Parses action-file text.
+pub fn parse_actions(text: &str) -> Result<Vec<Action>> {
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() {
+            continue;
+        }
+        match Action::from_json(line) {
+            Ok(a) => out.push(a),
+            Err(e) => bail!("line {}: {e}", i + 1),
+        }
+    }
+    if out.is_empty() {
+        bail!("no actions: expected one JSON action per line");
+    }
+    Ok(out)
+}
+
+/// Writes a file through a temporary sibling and a rename, so a crash never leaves a
+/// half-written file under the final name.
+pub fn write_atomically(path: &Path, write: impl FnOnce(&mut dyn Write) -> Result<()>) -> Result<()> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().with_context(|| format!("{}: not a file path", path.display()))?;
+    let tmp = dir.join(format!(".{}.partial", name.to_string_lossy()));
+    let result = (|| -> Result<()> {
+        let file = std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+        let mut w = std::io::BufWriter::new(file);
+        write(&mut w)?;
+        w.flush()?;
+        w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+        Ok(())
+    })();
+    match result {
+        Ok(()) => std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot move into place", path.display())),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn action_errors_name_the_line() {
+        let e = parse_actions("[0,0,0,0,0,0,1]\n\n[0,0,0]\n").unwrap_err();
+        assert!(format!("{e:#}").contains("line 3: invalid action: `cartesian_rel` expects 7 numbers, got 3"), "{e:#}");
+        let e = parse_actions("").unwrap_err();
+        assert!(format!("{e:#}").contains("no actions"), "{e:#}");
+    }
+}
