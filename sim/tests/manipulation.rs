@@ -1,7 +1,9 @@
 //! Scripted absolute-pose motions that prove the world can be manipulated: grasp and lift a
 //! block, open the drawer, push the door, press the button, push the switch.
 
+use playtable_sim::math::quat_from_euler;
 use playtable_sim::{Action, Orientation, Scene, World};
+use rapier3d::math::Rotation;
 use std::f32::consts::{FRAC_PI_2, PI};
 
 const EVAL_ROBOT_OBS: [f32; 15] = [
@@ -108,23 +110,31 @@ fn press_the_button_toggles_the_led_once() {
     assert!(w.scene_obs()[2] < 0.003, "button did not spring back: {}", w.scene_obs()[2]);
 }
 
-/// Known failure, kept visible: in scene D the switch knob is at the edge of the arm's reach
-/// with a vertical gripper; the TCP lags the target by 3 cm and the wrist tilts 0.08 rad under
-/// the switch's 4 N brake, so the switch moves only about 2 cm of the 4.4 needed. Run with
-/// `cargo test -- --ignored` to see it.
+/// The switch knob is at the edge of the arm's reach for a vertical gripper (measured: the TCP
+/// stalls 3 cm short and the switch moves only 2 cm), so the gripper leans 0.6 rad forward,
+/// as a person would tilt it to reach the back of the desk.
 #[test]
-#[ignore = "switch in scene D not yet reachable with a vertical gripper; see issue note"]
 fn push_the_switch_up_turns_the_bulb_on() {
     let mut w = world();
     assert!(!w.lights().bulb);
+    let tilted = Rotation::from_rotation_x(0.6) * quat_from_euler([PI, 0.0, FRAC_PI_2]);
+    let o = Orientation::Quaternion(tilted.to_array());
+    let mut go = |w: &mut World, to: [f32; 3], gripper: f32, steps: usize, settle: usize| {
+        let from = w.robot.target_position.to_array();
+        for i in 1..=steps + settle {
+            let t = (i.min(steps) as f32) / steps as f32;
+            let p = [0, 1, 2].map(|k| from[k] + (to[k] - from[k]) * t);
+            w.step(&Action::CartesianAbs { position: p, orientation: o, gripper });
+        }
+    };
     // The knob stands on the lever's end nearer the robot: (0.255, 0.041) in scene D.
     let (x, y, z) = (0.255, 0.041, 0.55);
-    move_to(&mut w, [x, y, 0.64], FRAC_PI_2, 1.0, 20, 5);
-    move_to(&mut w, [x, y, z], FRAC_PI_2, 1.0, 15, 8);
-    move_to(&mut w, [x, y, z], FRAC_PI_2, -1.0, 1, 8);
-    // Up the 60° incline by 7 cm.
-    move_to(&mut w, [x, y + 0.035, z + 0.0606], FRAC_PI_2, -1.0, 30, 10);
-    move_to(&mut w, [x, y + 0.035, z + 0.0606], FRAC_PI_2, 1.0, 1, 10);
+    go(&mut w, [x, y - 0.035, z + 0.08], 1.0, 30, 5);
+    go(&mut w, [x, y, z], 1.0, 15, 8);
+    go(&mut w, [x, y, z], -1.0, 1, 8);
+    // Up the 60° incline by 7 cm, then let go.
+    go(&mut w, [x, y + 0.035, z + 0.0606], -1.0, 30, 10);
+    go(&mut w, [x, y + 0.035, z + 0.0606], 1.0, 1, 10);
     let switch = w.scene_obs()[3];
     assert!(switch > 0.044, "switch moved only {switch} m");
     assert!(w.lights().bulb, "bulb should be on with the switch at {switch}");

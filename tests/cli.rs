@@ -1,0 +1,129 @@
+//! The command line, end to end: `info`, `rollout` and every bad-input path of `rollout`.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn playtable(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_playtable")).args(args).output().expect("run playtable")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.to_string_lossy().into_owned()
+}
+
+const RESET: &str = r#"{"robot_obs": [0.02586889, -0.2313129, 0.5712808, 3.09045411, -0.02908596, 1.50013585, 0.07999963, -1.21779124, 1.03987629, 2.11978254, -2.34205014, -0.87015899, 1.64119093, 0.55344928, 1.0],
+ "scene_obs": [0.28, 0.22, 0, 0.088, 1, 1, -0.24085166, 0.09240447, 0.46099001, 0, 0, 1.88594101, 0.22999541, -0.11999514, 0.45999001, 0, 0, 1.48814344, 0.07034163, 0.09240447, 0.46099001, 0, 0, 1.46839869]}"#;
+
+#[test]
+fn info_lists_parts_and_cameras() {
+    let o = playtable(&["info", "--scene", "D", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["scene"], "D");
+    assert_eq!(v["parts"][0]["part"], "door");
+    assert!((v["parts"][0]["range"][1].as_f64().unwrap() - 0.28).abs() < 1e-6);
+    assert!((v["parts"][1]["range"][1].as_f64().unwrap() - 0.22).abs() < 1e-6);
+    assert_eq!(v["cameras"]["static"]["width"], 200);
+    assert_eq!(v["cameras"]["gripper"]["link"], "gripper_cam");
+    assert_eq!(v["blocks"].as_array().unwrap().len(), 3);
+    let text = playtable(&["info", "--scene", "B"]);
+    assert!(text.status.success());
+    assert!(String::from_utf8_lossy(&text.stdout).contains("door    base__slide: [0.000, 0.304] m"));
+}
+
+#[test]
+fn rollout_writes_one_line_per_step_and_is_reproducible() {
+    let dir = tempfile::tempdir().unwrap();
+    let reset = write(dir.path(), "reset.json", RESET);
+    let actions = write(
+        dir.path(),
+        "actions.jsonl",
+        "[1,0,0,0,0,0,1]\n[1,0,0,0,0,0,1]\n\n{\"type\":\"cartesian_abs\",\"action\":[0.1,-0.2,0.55,3.1416,0,1.5708,-1]}\n{\"type\":\"joint_rel\",\"action\":[0,0,0,0,0,0,0.01,-1]}\n{\"type\":\"joint_abs\",\"action\":[-1.2178,1.0399,2.1198,-2.3421,-0.8702,1.6412,0.5534,1]}\n",
+    );
+    let out1 = dir.path().join("a.jsonl");
+    let out2 = dir.path().join("b.jsonl");
+    for out in [&out1, &out2] {
+        let o = playtable(&["rollout", "--scene", "D", "--reset", &reset, "--actions", &actions, "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let a = std::fs::read_to_string(&out1).unwrap();
+    assert_eq!(a, std::fs::read_to_string(&out2).unwrap(), "two runs must be byte-identical");
+    let lines: Vec<serde_json::Value> = a.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 5);
+    for (i, l) in lines.iter().enumerate() {
+        assert_eq!(l["step"], i);
+        assert_eq!(l["robot_obs"].as_array().unwrap().len(), 15);
+        assert_eq!(l["scene_obs"].as_array().unwrap().len(), 24);
+    }
+    // The first relative step moves the TCP toward +x; the reset put the door left and lights on.
+    let x0 = lines[0]["robot_obs"][0].as_f64().unwrap();
+    assert!(x0 > 0.0259, "x after one +x step: {x0}");
+    assert!((lines[0]["scene_obs"][0].as_f64().unwrap() - 0.28).abs() < 2e-3);
+    assert_eq!(lines[0]["scene_obs"][5], 1.0);
+    assert_eq!(lines[3]["robot_obs"][14], -1.0);
+}
+
+#[test]
+fn rollout_rejects_bad_input_with_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let good_actions = write(dir.path(), "ok.jsonl", "[0,0,0,0,0,0,1]\n");
+    let reset = write(dir.path(), "reset.json", RESET);
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (vec![write(dir.path(), "a1.jsonl", "[0,0,0,0,0,0,1]\n[0,0,0]\n")], "line 2: invalid action: `cartesian_rel` expects 7 numbers, got 3"),
+        (vec![write(dir.path(), "a2.jsonl", "[0,0,NaN,0,0,0,1]\n")], "line 1: invalid action: expected a JSON array"),
+        (vec![write(dir.path(), "a3.jsonl", "{\"type\":\"teleport\",\"action\":[1]}\n")], "line 1: invalid action: unknown action type `teleport`"),
+        (vec![write(dir.path(), "a4.jsonl", "\n\n")], "no actions"),
+        (vec![dir.path().join("missing.jsonl").to_string_lossy().into_owned()], "cannot read action file"),
+    ];
+    for (args, needle) in cases {
+        let o = playtable(&["rollout", "--scene", "D", "--reset", &reset, "--actions", &args[0]]);
+        assert!(!o.status.success(), "should fail: {needle}");
+        let e = stderr(&o);
+        assert!(e.contains(needle), "expected `{needle}` in: {e}");
+        assert!(e.contains(&args[0]), "error must name the file: {e}");
+    }
+    let short = write(dir.path(), "short.json", r#"{"robot_obs": [0, 0], "scene_obs": []}"#);
+    let o = playtable(&["rollout", "--reset", &short, "--actions", &good_actions]);
+    assert!(stderr(&o).contains("robot_obs: expected 15 numbers, got 2"), "{}", stderr(&o));
+    let typo = write(dir.path(), "typo.json", r#"{"robot_ob": []}"#);
+    let o = playtable(&["rollout", "--reset", &typo, "--actions", &good_actions]);
+    assert!(stderr(&o).contains("typo.json: expected {\"robot_obs\""), "{}", stderr(&o));
+    let o = playtable(&["rollout", "--scene", "Z", "--actions", &good_actions]);
+    assert!(stderr(&o).contains("unknown scene `Z`"), "{}", stderr(&o));
+    // A failed run leaves no output file behind.
+    let out = dir.path().join("never.jsonl");
+    let o = playtable(&["rollout", "--reset", &short, "--actions", &good_actions, "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(!out.exists());
+}
+
+#[test]
+fn scene_file_errors_name_file_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = include_str!("../scenes/calvin_D.toml");
+    let actions = write(dir.path(), "ok.jsonl", "[0,0,0,0,0,0,1]\n");
+    let cases = [
+        (base.replace("substeps = 8", "substeps = 0"), "field `physics.substeps`: expected 1..=1000, got 0"),
+        (base.replace("fov_deg = 10.0", "fov_deg = 190.0"), "field `cameras.static.fov_deg`"),
+        (base.replace("[physics]", "[physics]\nfrobnicate = 1"), "unknown field `frobnicate`"),
+        (base.replace("urdf = \"block_small.urdf\"", "urdf = \"block_tiny.urdf\""), "asset `block_tiny.urdf` not found"),
+        (base.replace("timestep = 0.004166666666666667", "timestep = \"fast\""), "line 8, column 12"),
+    ];
+    for (i, (text, needle)) in cases.iter().enumerate() {
+        let path = write(dir.path(), &format!("scene{i}.toml"), text);
+        let o = playtable(&["rollout", "--scene", &path, "--actions", &actions]);
+        let e = stderr(&o);
+        assert!(!o.status.success() && e.contains(needle), "case {i}: expected `{needle}` in: {e}");
+        assert!(e.contains(&format!("scene{i}.toml")), "case {i}: error must name the file: {e}");
+    }
+    // A scene file outside the checkout still finds the bundled assets.
+    let path = write(dir.path(), "copy.toml", base);
+    let o = playtable(&["info", "--scene", &path]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
