@@ -19,7 +19,8 @@ pub struct ResetState {
 
 /// Reads a reset file.
 pub fn read_reset(path: &Path) -> Result<ResetState> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read reset file", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read reset file", path.display()))?;
     // serde_json has no NaN or infinity literals, so finite numbers are all it can hold;
     // lengths are checked by the world on reset.
     serde_json::from_str(&text).with_context(|| {
@@ -33,7 +34,8 @@ pub fn read_reset(path: &Path) -> Result<ResetState> {
 /// Reads an action file: JSON lines, each a bare array of 7 numbers (relative, normalized) or
 /// `{"type": ..., "action": [...]}`. Blank lines are skipped.
 pub fn read_actions(path: &Path) -> Result<Vec<Action>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read action file", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read action file", path.display()))?;
     parse_actions(&text).with_context(|| format!("{}: invalid action file", path.display()))
 }
 
@@ -58,12 +60,21 @@ pub fn parse_actions(text: &str) -> Result<Vec<Action>> {
 
 /// Writes a file through a temporary sibling and a rename, so a crash never leaves a
 /// half-written file under the final name.
-pub fn write_atomically(path: &Path, write: impl FnOnce(&mut dyn Write) -> Result<()>) -> Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().with_context(|| format!("{}: not a file path", path.display()))?;
+pub fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> Result<()>,
+) -> Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .with_context(|| format!("{}: not a file path", path.display()))?;
     let tmp = dir.join(format!(".{}.partial", name.to_string_lossy()));
     let result = (|| -> Result<()> {
-        let file = std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+        let file = std::fs::File::create(&tmp)
+            .with_context(|| format!("{}: cannot create", tmp.display()))?;
         let mut w = std::io::BufWriter::new(file);
         write(&mut w)?;
         w.flush()?;
@@ -71,7 +82,8 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&mut dyn Write) -> Resul
         Ok(())
     })();
     match result {
-        Ok(()) => std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot move into place", path.display())),
+        Ok(()) => std::fs::rename(&tmp, path)
+            .with_context(|| format!("{}: cannot move into place", path.display())),
         Err(e) => {
             let _ = std::fs::remove_file(&tmp);
             Err(e)
@@ -86,7 +98,11 @@ mod tests {
     #[test]
     fn action_errors_name_the_line() {
         let e = parse_actions("[0,0,0,0,0,0,1]\n\n[0,0,0]\n").unwrap_err();
-        assert!(format!("{e:#}").contains("line 3: invalid action: `cartesian_rel` expects 7 numbers, got 3"), "{e:#}");
+        assert!(
+            format!("{e:#}")
+                .contains("line 3: invalid action: `cartesian_rel` expects 7 numbers, got 3"),
+            "{e:#}"
+        );
         let e = parse_actions("").unwrap_err();
         assert!(format!("{e:#}").contains("no actions"), "{e:#}");
     }

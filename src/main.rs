@@ -10,7 +10,11 @@ use playtable::sim::{Action, Scene, World};
 use serde_json::json;
 
 #[derive(Parser)]
-#[command(name = "playtable", version, about = "CALVIN-like simulation and evaluation for robot manipulation")]
+#[command(
+    name = "playtable",
+    version,
+    about = "CALVIN-like simulation and evaluation for robot manipulation"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -71,7 +75,13 @@ fn load_world(spec: &str) -> Result<World> {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info { scene, json } => info(&scene, json),
-        Command::Rollout { scene, reset, seed, actions, out } => rollout(&scene, reset.as_deref(), seed, &actions, out.as_deref()),
+        Command::Rollout {
+            scene,
+            reset,
+            seed,
+            actions,
+            out,
+        } => rollout(&scene, reset.as_deref(), seed, &actions, out.as_deref()),
         Command::Bench { scene, steps } => bench(&scene, steps),
     }
 }
@@ -81,7 +91,12 @@ fn info(spec: &str, as_json: bool) -> Result<()> {
     let s = &world.scene;
     let names = ["door", "drawer", "button", "switch"];
     let parts = &s.desk.parts;
-    let joints = [&parts.door_joint, &parts.drawer_joint, &parts.button_joint, &parts.switch_joint];
+    let joints = [
+        &parts.door_joint,
+        &parts.drawer_joint,
+        &parts.button_joint,
+        &parts.switch_joint,
+    ];
     let ranges = world.part_ranges();
     let report = json!({
         "scene": s.name,
@@ -110,7 +125,10 @@ fn info(spec: &str, as_json: bool) -> Result<()> {
     println!("  source: {}", s.path().display());
     println!("robot {} at {:?}", s.robot.urdf, s.robot.base_position);
     for (i, j) in s.robot.control.arm_joints.iter().enumerate() {
-        println!("  {j}: [{:.4}, {:.4}] rad, neutral {:.4}", s.robot.control.ik_lower[i], s.robot.control.ik_upper[i], s.robot.neutral_joints[i]);
+        println!(
+            "  {j}: [{:.4}, {:.4}] rad, neutral {:.4}",
+            s.robot.control.ik_lower[i], s.robot.control.ik_upper[i], s.robot.neutral_joints[i]
+        );
     }
     println!("desk {}", s.desk.urdf);
     for ((n, j), r) in names.iter().zip(joints).zip(ranges) {
@@ -118,21 +136,40 @@ fn info(spec: &str, as_json: bool) -> Result<()> {
     }
     println!("blocks (scene_obs order)");
     for b in &s.blocks {
-        println!("  {:<5} {} mass {} kg, friction {}", b.name, b.urdf, b.mass, b.friction);
+        println!(
+            "  {:<5} {} mass {} kg, friction {}",
+            b.name, b.urdf, b.mass, b.friction
+        );
     }
     println!("surfaces");
     for (n, b) in &s.surfaces {
-        println!("  {n:<13} x [{:.2}, {:.2}]  y [{:.2}, {:.2}]  z {:.2}", b.min[0], b.max[0], b.min[1], b.max[1], b.min[2]);
+        println!(
+            "  {n:<13} x [{:.2}, {:.2}]  y [{:.2}, {:.2}]  z {:.2}",
+            b.min[0], b.max[0], b.min[1], b.max[1], b.min[2]
+        );
     }
     println!("cameras");
     for (n, c) in &s.cameras {
-        let mount = c.link.as_ref().map(|l| format!("on link {l}")).unwrap_or_else(|| "fixed".into());
-        println!("  {n:<8} {}x{}, fov {}°, near {}, far {}, {mount}", c.width, c.height, c.fov_deg, c.near, c.far);
+        let mount = c
+            .link
+            .as_ref()
+            .map(|l| format!("on link {l}"))
+            .unwrap_or_else(|| "fixed".into());
+        println!(
+            "  {n:<8} {}x{}, fov {}°, near {}, far {}, {mount}",
+            c.width, c.height, c.fov_deg, c.near, c.far
+        );
     }
     Ok(())
 }
 
-fn rollout(spec: &str, reset: Option<&Path>, seed: u64, actions: &Path, out: Option<&Path>) -> Result<()> {
+fn rollout(
+    spec: &str,
+    reset: Option<&Path>,
+    seed: u64,
+    actions: &Path,
+    out: Option<&Path>,
+) -> Result<()> {
     let actions = files::read_actions(actions)?;
     let mut world = load_world(spec)?;
     match reset {
@@ -145,7 +182,9 @@ fn rollout(spec: &str, reset: Option<&Path>, seed: u64, actions: &Path, out: Opt
         None => world.reset_random(seed).context("random reset")?,
     }
     match out {
-        Some(path) => files::write_atomically(path, |w| playtable::rollout::run(&mut world, &actions, w)),
+        Some(path) => {
+            files::write_atomically(path, |w| playtable::rollout::run(&mut world, &actions, w))
+        }
         None => {
             let stdout = std::io::stdout();
             let mut lock = stdout.lock();
@@ -161,7 +200,15 @@ fn bench(spec: &str, steps: usize) -> Result<()> {
     let mut checksum = 0.0f32;
     for i in 0..steps.max(1) {
         let t = i as f32 * 0.05;
-        let a = Action::CartesianRel([t.sin() * 0.5, (t * 0.7).cos() * 0.5, (t * 0.3).sin() * 0.3, 0.0, 0.0, 0.2 * t.cos(), if (i / 60) % 2 == 0 { 1.0 } else { -1.0 }]);
+        let a = Action::CartesianRel([
+            t.sin() * 0.5,
+            (t * 0.7).cos() * 0.5,
+            (t * 0.3).sin() * 0.3,
+            0.0,
+            0.0,
+            0.2 * t.cos(),
+            if (i / 60) % 2 == 0 { 1.0 } else { -1.0 },
+        ]);
         let start = Instant::now();
         world.step(&a);
         let r = world.robot_obs();
@@ -175,7 +222,12 @@ fn bench(spec: &str, steps: usize) -> Result<()> {
     times.sort_by(f64::total_cmp);
     let q = |p: f64| times[((times.len() - 1) as f64 * p) as usize];
     let mean = times.iter().sum::<f64>() / times.len() as f64;
-    println!("scene {}: {} control steps of {} physics substeps (+ IK + observation vectors)", world.scene.name, times.len(), world.scene.physics.substeps);
+    println!(
+        "scene {}: {} control steps of {} physics substeps (+ IK + observation vectors)",
+        world.scene.name,
+        times.len(),
+        world.scene.physics.substeps
+    );
     println!("  median {:.3} ms   p90 {:.3} ms   p99 {:.3} ms   mean {:.3} ms   ({:.0} steps/s on one core)", q(0.5), q(0.9), q(0.99), mean, 1e3 / mean);
     println!("  (checksum {checksum:.3})");
     Ok(())

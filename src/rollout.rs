@@ -23,7 +23,14 @@ pub fn run(world: &mut World, actions: &[Action], out: &mut dyn Write) -> Result
         world.step(a);
         let robot_obs = world.robot_obs();
         let scene_obs = world.scene_obs();
-        serde_json::to_writer(&mut *out, &StepRecord { step, robot_obs: &robot_obs, scene_obs: &scene_obs })?;
+        serde_json::to_writer(
+            &mut *out,
+            &StepRecord {
+                step,
+                robot_obs: &robot_obs,
+                scene_obs: &scene_obs,
+            },
+        )?;
         out.write_all(b"\n")?;
     }
     Ok(())

@@ -4,7 +4,10 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 fn playtable(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_playtable")).args(args).output().expect("run playtable")
+    Command::new(env!("CARGO_BIN_EXE_playtable"))
+        .args(args)
+        .output()
+        .expect("run playtable")
 }
 
 fn stderr(o: &Output) -> String {
@@ -49,12 +52,29 @@ fn rollout_writes_one_line_per_step_and_is_reproducible() {
     let out1 = dir.path().join("a.jsonl");
     let out2 = dir.path().join("b.jsonl");
     for out in [&out1, &out2] {
-        let o = playtable(&["rollout", "--scene", "D", "--reset", &reset, "--actions", &actions, "--out", out.to_str().unwrap()]);
+        let o = playtable(&[
+            "rollout",
+            "--scene",
+            "D",
+            "--reset",
+            &reset,
+            "--actions",
+            &actions,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert!(o.status.success(), "{}", stderr(&o));
     }
     let a = std::fs::read_to_string(&out1).unwrap();
-    assert_eq!(a, std::fs::read_to_string(&out2).unwrap(), "two runs must be byte-identical");
-    let lines: Vec<serde_json::Value> = a.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(
+        a,
+        std::fs::read_to_string(&out2).unwrap(),
+        "two runs must be byte-identical"
+    );
+    let lines: Vec<serde_json::Value> = a
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     assert_eq!(lines.len(), 5);
     for (i, l) in lines.iter().enumerate() {
         assert_eq!(l["step"], i);
@@ -75,30 +95,78 @@ fn rollout_rejects_bad_input_with_clear_errors() {
     let good_actions = write(dir.path(), "ok.jsonl", "[0,0,0,0,0,0,1]\n");
     let reset = write(dir.path(), "reset.json", RESET);
     let cases: Vec<(Vec<String>, &str)> = vec![
-        (vec![write(dir.path(), "a1.jsonl", "[0,0,0,0,0,0,1]\n[0,0,0]\n")], "line 2: invalid action: `cartesian_rel` expects 7 numbers, got 3"),
-        (vec![write(dir.path(), "a2.jsonl", "[0,0,NaN,0,0,0,1]\n")], "line 1: invalid action: expected a JSON array"),
-        (vec![write(dir.path(), "a3.jsonl", "{\"type\":\"teleport\",\"action\":[1]}\n")], "line 1: invalid action: unknown action type `teleport`"),
+        (
+            vec![write(dir.path(), "a1.jsonl", "[0,0,0,0,0,0,1]\n[0,0,0]\n")],
+            "line 2: invalid action: `cartesian_rel` expects 7 numbers, got 3",
+        ),
+        (
+            vec![write(dir.path(), "a2.jsonl", "[0,0,NaN,0,0,0,1]\n")],
+            "line 1: invalid action: expected a JSON array",
+        ),
+        (
+            vec![write(
+                dir.path(),
+                "a3.jsonl",
+                "{\"type\":\"teleport\",\"action\":[1]}\n",
+            )],
+            "line 1: invalid action: unknown action type `teleport`",
+        ),
         (vec![write(dir.path(), "a4.jsonl", "\n\n")], "no actions"),
-        (vec![dir.path().join("missing.jsonl").to_string_lossy().into_owned()], "cannot read action file"),
+        (
+            vec![dir
+                .path()
+                .join("missing.jsonl")
+                .to_string_lossy()
+                .into_owned()],
+            "cannot read action file",
+        ),
     ];
     for (args, needle) in cases {
-        let o = playtable(&["rollout", "--scene", "D", "--reset", &reset, "--actions", &args[0]]);
+        let o = playtable(&[
+            "rollout",
+            "--scene",
+            "D",
+            "--reset",
+            &reset,
+            "--actions",
+            &args[0],
+        ]);
         assert!(!o.status.success(), "should fail: {needle}");
         let e = stderr(&o);
         assert!(e.contains(needle), "expected `{needle}` in: {e}");
         assert!(e.contains(&args[0]), "error must name the file: {e}");
     }
-    let short = write(dir.path(), "short.json", r#"{"robot_obs": [0, 0], "scene_obs": []}"#);
+    let short = write(
+        dir.path(),
+        "short.json",
+        r#"{"robot_obs": [0, 0], "scene_obs": []}"#,
+    );
     let o = playtable(&["rollout", "--reset", &short, "--actions", &good_actions]);
-    assert!(stderr(&o).contains("robot_obs: expected 15 numbers, got 2"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("robot_obs: expected 15 numbers, got 2"),
+        "{}",
+        stderr(&o)
+    );
     let typo = write(dir.path(), "typo.json", r#"{"robot_ob": []}"#);
     let o = playtable(&["rollout", "--reset", &typo, "--actions", &good_actions]);
-    assert!(stderr(&o).contains("typo.json: expected {\"robot_obs\""), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("typo.json: expected {\"robot_obs\""),
+        "{}",
+        stderr(&o)
+    );
     let o = playtable(&["rollout", "--scene", "Z", "--actions", &good_actions]);
     assert!(stderr(&o).contains("unknown scene `Z`"), "{}", stderr(&o));
     // A failed run leaves no output file behind.
     let out = dir.path().join("never.jsonl");
-    let o = playtable(&["rollout", "--reset", &short, "--actions", &good_actions, "--out", out.to_str().unwrap()]);
+    let o = playtable(&[
+        "rollout",
+        "--reset",
+        &short,
+        "--actions",
+        &good_actions,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     assert!(!out.exists());
 }
@@ -109,18 +177,39 @@ fn scene_file_errors_name_file_and_field() {
     let base = include_str!("../scenes/calvin_D.toml");
     let actions = write(dir.path(), "ok.jsonl", "[0,0,0,0,0,0,1]\n");
     let cases = [
-        (base.replace("substeps = 8", "substeps = 0"), "field `physics.substeps`: expected 1..=1000, got 0"),
-        (base.replace("fov_deg = 10.0", "fov_deg = 190.0"), "field `cameras.static.fov_deg`"),
-        (base.replace("[physics]", "[physics]\nfrobnicate = 1"), "unknown field `frobnicate`"),
-        (base.replace("urdf = \"block_small.urdf\"", "urdf = \"block_tiny.urdf\""), "asset `block_tiny.urdf` not found"),
-        (base.replace("timestep = 0.004166666666666667", "timestep = \"fast\""), "line 8, column 12"),
+        (
+            base.replace("substeps = 8", "substeps = 0"),
+            "field `physics.substeps`: expected 1..=1000, got 0",
+        ),
+        (
+            base.replace("fov_deg = 10.0", "fov_deg = 190.0"),
+            "field `cameras.static.fov_deg`",
+        ),
+        (
+            base.replace("[physics]", "[physics]\nfrobnicate = 1"),
+            "unknown field `frobnicate`",
+        ),
+        (
+            base.replace("urdf = \"block_small.urdf\"", "urdf = \"block_tiny.urdf\""),
+            "asset `block_tiny.urdf` not found",
+        ),
+        (
+            base.replace("timestep = 0.004166666666666667", "timestep = \"fast\""),
+            "line 8, column 12",
+        ),
     ];
     for (i, (text, needle)) in cases.iter().enumerate() {
         let path = write(dir.path(), &format!("scene{i}.toml"), text);
         let o = playtable(&["rollout", "--scene", &path, "--actions", &actions]);
         let e = stderr(&o);
-        assert!(!o.status.success() && e.contains(needle), "case {i}: expected `{needle}` in: {e}");
-        assert!(e.contains(&format!("scene{i}.toml")), "case {i}: error must name the file: {e}");
+        assert!(
+            !o.status.success() && e.contains(needle),
+            "case {i}: expected `{needle}` in: {e}"
+        );
+        assert!(
+            e.contains(&format!("scene{i}.toml")),
+            "case {i}: error must name the file: {e}"
+        );
     }
     // A scene file outside the checkout still finds the bundled assets.
     let path = write(dir.path(), "copy.toml", base);

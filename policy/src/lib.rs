@@ -38,7 +38,10 @@ mod tests {
 
     #[test]
     fn noop_holds() {
-        let obs = Observation { robot_obs: [0.0; 15], scene_obs: vec![0.0; 24] };
+        let obs = Observation {
+            robot_obs: [0.0; 15],
+            scene_obs: vec![0.0; 24],
+        };
         assert_eq!(Noop.step(&obs, "open the drawer"), Action::hold());
     }
 }

@@ -60,15 +60,25 @@ impl Action {
     /// Builds an action from its type name and numbers, checking length and finiteness.
     pub fn from_parts(kind: &str, v: &[f64]) -> Result<Action> {
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-            return Err(SimError::InvalidAction(format!("element {i} is not a finite number ({})", v[i])));
+            return Err(SimError::InvalidAction(format!(
+                "element {i} is not a finite number ({})",
+                v[i]
+            )));
         }
         let f: Vec<f32> = v.iter().map(|x| *x as f32).collect();
         let need = |n: &[usize]| -> Result<()> {
             if n.contains(&f.len()) {
                 Ok(())
             } else {
-                let want = n.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(" or ");
-                Err(SimError::InvalidAction(format!("`{kind}` expects {want} numbers, got {}", f.len())))
+                let want = n
+                    .iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join(" or ");
+                Err(SimError::InvalidAction(format!(
+                    "`{kind}` expects {want} numbers, got {}",
+                    f.len()
+                )))
             }
         };
         match kind {
@@ -134,30 +144,70 @@ mod tests {
 
     #[test]
     fn parses_every_form() {
-        assert!(matches!(Action::from_json("[1,0,0,0,0,0,1]").unwrap(), Action::CartesianRel(_)));
-        let a = Action::from_json(r#"{"type":"cartesian_abs","action":[0.1,-0.2,0.5,3.14,0,1.57,-1]}"#).unwrap();
-        assert!(matches!(a, Action::CartesianAbs { orientation: Orientation::Euler(_), .. }));
-        let a = Action::from_json(r#"{"type":"cartesian_abs","action":[0.1,-0.2,0.5,0,0,0,1,-1]}"#).unwrap();
-        assert!(matches!(a, Action::CartesianAbs { orientation: Orientation::Quaternion(_), .. }));
-        assert!(matches!(Action::from_json(r#"{"type":"joint_rel","action":[0,0,0,0,0,0,0,1]}"#).unwrap(), Action::JointRel(_)));
-        assert!(matches!(Action::from_json(r#"{"type":"joint_abs","action":[0,0,0,0,0,0,0,1]}"#).unwrap(), Action::JointAbs(_)));
+        assert!(matches!(
+            Action::from_json("[1,0,0,0,0,0,1]").unwrap(),
+            Action::CartesianRel(_)
+        ));
+        let a =
+            Action::from_json(r#"{"type":"cartesian_abs","action":[0.1,-0.2,0.5,3.14,0,1.57,-1]}"#)
+                .unwrap();
+        assert!(matches!(
+            a,
+            Action::CartesianAbs {
+                orientation: Orientation::Euler(_),
+                ..
+            }
+        ));
+        let a = Action::from_json(r#"{"type":"cartesian_abs","action":[0.1,-0.2,0.5,0,0,0,1,-1]}"#)
+            .unwrap();
+        assert!(matches!(
+            a,
+            Action::CartesianAbs {
+                orientation: Orientation::Quaternion(_),
+                ..
+            }
+        ));
+        assert!(matches!(
+            Action::from_json(r#"{"type":"joint_rel","action":[0,0,0,0,0,0,0,1]}"#).unwrap(),
+            Action::JointRel(_)
+        ));
+        assert!(matches!(
+            Action::from_json(r#"{"type":"joint_abs","action":[0,0,0,0,0,0,0,1]}"#).unwrap(),
+            Action::JointAbs(_)
+        ));
     }
 
     #[test]
     fn rejects_bad_actions() {
         for (text, needle) in [
             ("[1,0,0]", "expects 7 numbers, got 3"),
-            (r#"{"type":"fly","action":[1]}"#, "unknown action type `fly`"),
-            (r#"{"type":"cartesian_abs","action":[0,0,0,0,0,0,0,1]}"#, "zero length"),
+            (
+                r#"{"type":"fly","action":[1]}"#,
+                "unknown action type `fly`",
+            ),
+            (
+                r#"{"type":"cartesian_abs","action":[0,0,0,0,0,0,0,1]}"#,
+                "zero length",
+            ),
             ("nonsense", "expected a JSON array"),
-            (r#"{"type":"joint_abs","action":[0,0,0]}"#, "expects 8 numbers"),
+            (
+                r#"{"type":"joint_abs","action":[0,0,0]}"#,
+                "expects 8 numbers",
+            ),
         ] {
             let e = Action::from_json(text).unwrap_err().to_string();
             assert!(e.contains(needle), "{text}: {e}");
         }
-        let e = Action::from_parts("cartesian_rel", &[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0, 1.0]).unwrap_err();
-        assert!(e.to_string().contains("element 1 is not a finite number"), "{e}");
+        let e = Action::from_parts("cartesian_rel", &[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0, 1.0])
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("element 1 is not a finite number"),
+            "{e}"
+        );
         let e = Action::from_parts("joint_abs", &[f64::INFINITY; 8]).unwrap_err();
-        assert!(e.to_string().contains("element 0 is not a finite number"), "{e}");
+        assert!(
+            e.to_string().contains("element 0 is not a finite number"),
+            "{e}"
+        );
     }
 }

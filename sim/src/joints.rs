@@ -28,7 +28,10 @@ pub fn position(set: &MultibodyJointSet, h: MultibodyJointHandle) -> f32 {
 }
 
 /// Mutable access to a joint's motor data.
-pub fn data_mut(set: &mut MultibodyJointSet, h: MultibodyJointHandle) -> (&mut GenericJoint, JointAxis) {
+pub fn data_mut(
+    set: &mut MultibodyJointSet,
+    h: MultibodyJointHandle,
+) -> (&mut GenericJoint, JointAxis) {
     let (mb, link) = set.get_mut(h).expect("joint handle of this world");
     let l = mb.link_mut(link).expect("link of this multibody");
     let axis = joint_axis(&l.joint);
@@ -38,17 +41,31 @@ pub fn data_mut(set: &mut MultibodyJointSet, h: MultibodyJointHandle) -> (&mut G
 /// Teleports joints of one multibody to the given positions with zero velocity, and moves the
 /// bodies to match.
 pub fn set_positions(world: &mut PhysicsWorld, targets: &[(MultibodyJointHandle, f32)]) {
-    let Some((first, _)) = targets.first() else { return };
-    let (mb, _) = world.multibody_joints.get_mut(*first).expect("joint handle of this world");
+    let Some((first, _)) = targets.first() else {
+        return;
+    };
+    let (mb, _) = world
+        .multibody_joints
+        .get_mut(*first)
+        .expect("joint handle of this world");
     let mut disp = vec![0.0; mb.ndofs()];
     for (h, q) in targets {
-        let (_, link) = world.multibody_joints.get(*h).expect("joint handle of this world");
-        let (mb, _) = world.multibody_joints.get(*first).expect("joint handle of this world");
+        let (_, link) = world
+            .multibody_joints
+            .get(*h)
+            .expect("joint handle of this world");
+        let (mb, _) = world
+            .multibody_joints
+            .get(*first)
+            .expect("joint handle of this world");
         let l = mb.link(link).expect("link of this multibody");
         let j = l.joint();
         disp[l.assembly_id()] = q - j.coords()[free_axis(j)];
     }
-    let (mb, _) = world.multibody_joints.get_mut(*first).expect("joint handle of this world");
+    let (mb, _) = world
+        .multibody_joints
+        .get_mut(*first)
+        .expect("joint handle of this world");
     mb.apply_displacements(&disp);
     mb.generalized_velocity_mut().fill(0.0);
     mb.forward_kinematics(&world.bodies, true);

@@ -39,12 +39,20 @@ pub fn sample(scene: &Scene, half_extents: &[[f32; 3]], seed: u64) -> Result<Vec
         for _ in half_extents {
             let name = names[rng.gen_range(0..names.len())];
             let s = &scene.surfaces[name];
-            let mut p = [0.0f32; 3];
-            for k in 0..3 {
-                p[k] = if s.max[k] > s.min[k] { rng.gen_range(s.min[k]..=s.max[k]) } else { s.min[k] };
-            }
+            // x, then y, then z: `map` calls in order, so the draws are the same on every run.
+            let p = [0, 1, 2].map(|k| {
+                if s.max[k] > s.min[k] {
+                    rng.gen_range(s.min[k]..=s.max[k])
+                } else {
+                    s.min[k]
+                }
+            });
             let yaw = rng.gen_range(-std::f32::consts::PI..=std::f32::consts::PI);
-            out.push(BlockPlacement { surface: name.clone(), position: p, yaw });
+            out.push(BlockPlacement {
+                surface: name.clone(),
+                position: p,
+                yaw,
+            });
         }
         if !any_overlap(&out, half_extents) {
             return Ok(out);
@@ -55,7 +63,9 @@ pub fn sample(scene: &Scene, half_extents: &[[f32; 3]], seed: u64) -> Result<Vec
 
 fn any_overlap(placements: &[BlockPlacement], half_extents: &[[f32; 3]]) -> bool {
     let shape = |h: &[f32; 3]| Cuboid::new(Vector::new(h[0] + CLEARANCE, h[1] + CLEARANCE, h[2]));
-    let pose = |b: &BlockPlacement| Pose::from_parts(Vector::from(b.position), quat_from_euler([0.0, 0.0, b.yaw]));
+    let pose = |b: &BlockPlacement| {
+        Pose::from_parts(Vector::from(b.position), quat_from_euler([0.0, 0.0, b.yaw]))
+    };
     for i in 0..placements.len() {
         for j in 0..i {
             let hit = query::intersection_test(

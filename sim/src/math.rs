@@ -52,7 +52,11 @@ mod tests {
 
     #[test]
     fn euler_round_trip() {
-        for e in [[0.1, -0.2, 0.3], [3.0905, -0.0291, 1.5001], [-1.0, 1.2, -2.5]] {
+        for e in [
+            [0.1, -0.2, 0.3],
+            [3.0905, -0.0291, 1.5001],
+            [-1.0, 1.2, -2.5],
+        ] {
             let back = euler_from_quat(quat_from_euler(e));
             for k in 0..3 {
                 assert!((back[k] - e[k]).abs() < 1e-5, "{e:?} -> {back:?}");
@@ -63,7 +67,11 @@ mod tests {
     #[test]
     fn euler_is_extrinsic_xyz() {
         // A 90° yaw after a 90° roll: x axis must end along +y.
-        let q = quat_from_euler([std::f32::consts::FRAC_PI_2, 0.0, std::f32::consts::FRAC_PI_2]);
+        let q = quat_from_euler([
+            std::f32::consts::FRAC_PI_2,
+            0.0,
+            std::f32::consts::FRAC_PI_2,
+        ]);
         let x = q * Vector::X;
         assert!((x - Vector::Y).length() < 1e-6, "{x:?}");
         // The y axis goes to +z under the roll, and the yaw leaves z alone.

@@ -42,19 +42,31 @@ pub struct TcpPose {
 
 impl Robot {
     /// Wires the controller to an inserted robot URDF.
-    pub fn new(urdf: &LoadedUrdf, control: &RobotControl, world: &mut PhysicsWorld) -> Result<Robot> {
+    pub fn new(
+        urdf: &LoadedUrdf,
+        control: &RobotControl,
+        world: &mut PhysicsWorld,
+    ) -> Result<Robot> {
         let mut arm = Vec::with_capacity(7);
         for name in &control.arm_joints {
             arm.push(urdf.joint(name)?);
         }
-        let arm: [MultibodyJointHandle; 7] = arm.try_into().unwrap_or_else(|_| unreachable!("validated: 7 arm joints"));
-        let fingers = [urdf.joint(&control.finger_joints[0])?, urdf.joint(&control.finger_joints[1])?];
+        let arm: [MultibodyJointHandle; 7] = arm
+            .try_into()
+            .unwrap_or_else(|_| unreachable!("validated: 7 arm joints"));
+        let fingers = [
+            urdf.joint(&control.finger_joints[0])?,
+            urdf.joint(&control.finger_joints[1])?,
+        ];
         let (hand_body, body_from_hand) = urdf.frame(&control.hand_link)?;
         let (tcp_body, body_from_tcp) = urdf.frame(&control.tcp_link)?;
         if tcp_body != hand_body {
             return Err(crate::SimError::Urdf {
                 path: urdf.path.clone(),
-                message: format!("tcp link `{}` must be rigidly attached to the hand `{}`", control.tcp_link, control.hand_link),
+                message: format!(
+                    "tcp link `{}` must be rigidly attached to the hand `{}`",
+                    control.tcp_link, control.hand_link
+                ),
             });
         }
         let hand_from_tcp = body_from_hand.inverse() * body_from_tcp;
@@ -64,13 +76,25 @@ impl Robot {
             .map(|l| l.id)
             .ok_or_else(|| crate::SimError::Urdf {
                 path: urdf.path.clone(),
-                message: format!("hand link `{}` is not part of the robot multibody", control.hand_link),
+                message: format!(
+                    "hand link `{}` is not part of the robot multibody",
+                    control.hand_link
+                ),
             })?;
         // Mirror the fingers (URDF <mimic> is ignored by rapier): finger 2 follows finger 1.
-        let (_, l1) = world.multibody_joints.get(fingers[0]).expect("finger joint");
-        let (_, l2) = world.multibody_joints.get(fingers[1]).expect("finger joint");
+        let (_, l1) = world
+            .multibody_joints
+            .get(fingers[0])
+            .expect("finger joint");
+        let (_, l2) = world
+            .multibody_joints
+            .get(fingers[1])
+            .expect("finger joint");
         {
-            let (mb, _) = world.multibody_joints.get_mut(fingers[0]).expect("finger joint");
+            let (mb, _) = world
+                .multibody_joints
+                .get_mut(fingers[0])
+                .expect("finger joint");
             mb.add_dof_coupling(MultibodyDofCoupling {
                 link1: l1,
                 dof1: 0,
@@ -82,7 +106,11 @@ impl Robot {
                 offset: 0.0,
             });
         }
-        let ndofs = world.multibody_joints.get(arm[0]).map(|(mb, _)| mb.ndofs()).unwrap_or(0);
+        let ndofs = world
+            .multibody_joints
+            .get(arm[0])
+            .map(|(mb, _)| mb.ndofs())
+            .unwrap_or(0);
         let mut robot = Robot {
             arm,
             fingers,
@@ -109,12 +137,16 @@ impl Robot {
 
     /// Measured arm joint angles.
     pub fn joint_positions(&self, world: &PhysicsWorld) -> [f32; 7] {
-        self.arm.map(|h| joints::position(&world.multibody_joints, h))
+        self.arm
+            .map(|h| joints::position(&world.multibody_joints, h))
     }
 
     /// Measured gripper opening width (sum of the two finger joints).
     pub fn gripper_width(&self, world: &PhysicsWorld) -> f32 {
-        self.fingers.iter().map(|h| joints::position(&world.multibody_joints, *h)).sum()
+        self.fingers
+            .iter()
+            .map(|h| joints::position(&world.multibody_joints, *h))
+            .sum()
     }
 
     /// Measured TCP pose.
@@ -128,8 +160,15 @@ impl Robot {
     }
 
     /// Teleports the arm and fingers, resets the controller target to the measured TCP.
-    pub fn reset(&mut self, world: &mut PhysicsWorld, arm: [f32; 7], width: f32, gripper_action: f32) {
-        let mut targets: Vec<(MultibodyJointHandle, f32)> = self.arm.iter().copied().zip(arm).collect();
+    pub fn reset(
+        &mut self,
+        world: &mut PhysicsWorld,
+        arm: [f32; 7],
+        width: f32,
+        gripper_action: f32,
+    ) {
+        let mut targets: Vec<(MultibodyJointHandle, f32)> =
+            self.arm.iter().copied().zip(arm).collect();
         targets.push((self.fingers[0], width / 2.0));
         targets.push((self.fingers[1], width / 2.0));
         joints::set_positions(world, &targets);
@@ -149,13 +188,23 @@ impl Robot {
                 for k in 0..3 {
                     self.target_euler[k] += a[3 + k] * c.max_rel_orn;
                 }
-                let q = self.solve_ik(world, self.target_position, quat_from_euler(self.target_euler));
+                let q = self.solve_ik(
+                    world,
+                    self.target_position,
+                    quat_from_euler(self.target_euler),
+                );
                 self.set_arm_targets(world, q);
             }
-            Action::CartesianAbs { position, orientation, .. } => {
+            Action::CartesianAbs {
+                position,
+                orientation,
+                ..
+            } => {
                 let rot = match orientation {
                     Orientation::Euler(e) => quat_from_euler(e),
-                    Orientation::Quaternion([x, y, z, w]) => Rotation::from_xyzw(x, y, z, w).normalize(),
+                    Orientation::Quaternion([x, y, z, w]) => {
+                        Rotation::from_xyzw(x, y, z, w).normalize()
+                    }
                 };
                 self.target_position = Vector::from(position);
                 self.target_euler = euler_from_quat(rot);
@@ -197,7 +246,13 @@ impl Robot {
         let fingers: Vec<usize> = self
             .fingers
             .iter()
-            .map(|h| world.multibody_joints.get(*h).map(|(_, l)| l).unwrap_or(usize::MAX))
+            .map(|h| {
+                world
+                    .multibody_joints
+                    .get(*h)
+                    .map(|(_, l)| l)
+                    .unwrap_or(usize::MAX)
+            })
             .collect();
         mb.inverse_kinematics(
             &world.bodies,
@@ -211,7 +266,8 @@ impl Robot {
         for (k, h) in self.arm.iter().enumerate() {
             let (mb, link) = world.multibody_joints.get(*h).expect("arm joint");
             let id = mb.link(link).expect("arm link").assembly_id();
-            q[k] = (q[k] + self.ik_scratch[id]).clamp(self.control.ik_lower[k], self.control.ik_upper[k]);
+            q[k] = (q[k] + self.ik_scratch[id])
+                .clamp(self.control.ik_lower[k], self.control.ik_upper[k]);
         }
         q
     }

@@ -157,7 +157,9 @@ impl Default for RobotControl {
             finger_joints: ["panda_finger_joint1".into(), "panda_finger_joint2".into()],
             hand_link: "panda_hand".into(),
             tcp_link: "tcp".into(),
-            ik_lower: [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973],
+            ik_lower: [
+                -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973,
+            ],
             ik_upper: [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
             max_rel_pos: 0.02,
             max_rel_orn: 0.05,
@@ -373,7 +375,8 @@ impl Scene {
 
     /// The path used in messages about this scene.
     pub fn path(&self) -> PathBuf {
-        self.source.display_path(&format!("calvin_{}.toml", self.name))
+        self.source
+            .display_path(&format!("calvin_{}.toml", self.name))
     }
 
     fn validate(&self, path: &Path) -> Result<()> {
@@ -384,61 +387,103 @@ impl Scene {
         };
         let p = &self.physics;
         if !(p.timestep.is_finite() && p.timestep > 0.0 && p.timestep <= 0.05) {
-            return Err(bad("physics.timestep", format!("expected seconds in (0, 0.05], got {}", p.timestep)));
+            return Err(bad(
+                "physics.timestep",
+                format!("expected seconds in (0, 0.05], got {}", p.timestep),
+            ));
         }
         if p.substeps == 0 || p.substeps > 1000 {
-            return Err(bad("physics.substeps", format!("expected 1..=1000, got {}", p.substeps)));
+            return Err(bad(
+                "physics.substeps",
+                format!("expected 1..=1000, got {}", p.substeps),
+            ));
         }
         if !(p.length_unit.is_finite() && p.length_unit > 0.0) {
-            return Err(bad("physics.length_unit", "expected a positive number".into()));
+            return Err(bad(
+                "physics.length_unit",
+                "expected a positive number".into(),
+            ));
         }
         if p.solver_iterations == 0 {
-            return Err(bad("physics.solver_iterations", "expected at least 1".into()));
+            return Err(bad(
+                "physics.solver_iterations",
+                "expected at least 1".into(),
+            ));
         }
         if !(p.contact_distance.is_finite() && p.contact_distance >= 0.0) {
-            return Err(bad("physics.contact_distance", "expected a distance >= 0".into()));
+            return Err(bad(
+                "physics.contact_distance",
+                "expected a distance >= 0".into(),
+            ));
         }
         let c = &self.robot.control;
         if c.arm_joints.len() != 7 {
-            return Err(bad("robot.control.arm_joints", format!("expected 7 joint names, got {}", c.arm_joints.len())));
+            return Err(bad(
+                "robot.control.arm_joints",
+                format!("expected 7 joint names, got {}", c.arm_joints.len()),
+            ));
         }
         for i in 0..7 {
             if c.ik_lower[i] > c.ik_upper[i] {
-                return Err(bad("robot.control.ik_lower", format!("joint {i}: lower limit above upper limit")));
+                return Err(bad(
+                    "robot.control.ik_lower",
+                    format!("joint {i}: lower limit above upper limit"),
+                ));
             }
         }
         if self.blocks.is_empty() {
-            return Err(bad("blocks", "expected at least one [[blocks]] entry".into()));
+            return Err(bad(
+                "blocks",
+                "expected at least one [[blocks]] entry".into(),
+            ));
         }
         for (i, b) in self.blocks.iter().enumerate() {
             if !(b.mass.is_finite() && b.mass > 0.0) {
-                return Err(bad(&format!("blocks[{i}].mass"), format!("expected a positive mass in kg, got {}", b.mass)));
+                return Err(bad(
+                    &format!("blocks[{i}].mass"),
+                    format!("expected a positive mass in kg, got {}", b.mass),
+                ));
             }
             if self.blocks[..i].iter().any(|o| o.name == b.name) {
-                return Err(bad(&format!("blocks[{i}].name"), format!("duplicate block name `{}`", b.name)));
+                return Err(bad(
+                    &format!("blocks[{i}].name"),
+                    format!("duplicate block name `{}`", b.name),
+                ));
             }
         }
         for (name, s) in &self.surfaces {
             for k in 0..3 {
                 if s.min[k] > s.max[k] {
-                    return Err(bad(&format!("surfaces.{name}.min"), "each component must be <= the same component of max".into()));
+                    return Err(bad(
+                        &format!("surfaces.{name}.min"),
+                        "each component must be <= the same component of max".into(),
+                    ));
                 }
             }
         }
         for (name, cam) in &self.cameras {
             let field = |f: &str| format!("cameras.{name}.{f}");
             if cam.width == 0 || cam.height == 0 || cam.width > 4096 || cam.height > 4096 {
-                return Err(bad(&field("width"), "expected width and height in 1..=4096".into()));
+                return Err(bad(
+                    &field("width"),
+                    "expected width and height in 1..=4096".into(),
+                ));
             }
             if !(cam.fov_deg > 0.0 && cam.fov_deg < 180.0) {
-                return Err(bad(&field("fov_deg"), format!("expected degrees in (0, 180), got {}", cam.fov_deg)));
+                return Err(bad(
+                    &field("fov_deg"),
+                    format!("expected degrees in (0, 180), got {}", cam.fov_deg),
+                ));
             }
             if !(cam.near > 0.0 && cam.far > cam.near) {
                 return Err(bad(&field("near"), "expected 0 < near < far".into()));
             }
             let fixed = cam.eye.is_some() && cam.target.is_some() && cam.up.is_some();
             if fixed == cam.link.is_some() {
-                return Err(bad(&field("link"), "expected either `link` or all of `eye`, `target`, `up`".into()));
+                return Err(bad(
+                    &field("link"),
+                    "expected either `link` or all of `eye`, `target`, `up`".into(),
+                ));
             }
         }
         Ok(())
@@ -450,10 +495,11 @@ impl Scene {
             let dir = scene_path.parent().unwrap_or(Path::new("."));
             for candidate in [dir.join(name), dir.join("../assets").join(name)] {
                 if candidate.is_file() {
-                    let text = std::fs::read_to_string(&candidate).map_err(|source| SimError::Io {
-                        path: candidate.clone(),
-                        source,
-                    })?;
+                    let text =
+                        std::fs::read_to_string(&candidate).map_err(|source| SimError::Io {
+                            path: candidate.clone(),
+                            source,
+                        })?;
                     return Ok((candidate, text));
                 }
             }

@@ -95,7 +95,11 @@ pub fn parse(path: &Path, text: &str) -> Result<urdf_rs::Robot> {
 
 fn visual_geometry(g: &urdf_rs::Geometry) -> Option<VisualGeometry> {
     match g {
-        urdf_rs::Geometry::Box { size } => Some(VisualGeometry::Box([size[0] as f32, size[1] as f32, size[2] as f32])),
+        urdf_rs::Geometry::Box { size } => Some(VisualGeometry::Box([
+            size[0] as f32,
+            size[1] as f32,
+            size[2] as f32,
+        ])),
         urdf_rs::Geometry::Cylinder { radius, length } => Some(VisualGeometry::Cylinder {
             radius: *radius as f32,
             length: *length as f32,
@@ -110,7 +114,10 @@ fn visual_geometry(g: &urdf_rs::Geometry) -> Option<VisualGeometry> {
 }
 
 fn origin_pose(o: &urdf_rs::Pose) -> Pose {
-    pose_from_xyz_rpy([o.xyz[0], o.xyz[1], o.xyz[2]], [o.rpy[0], o.rpy[1], o.rpy[2]])
+    pose_from_xyz_rpy(
+        [o.xyz[0], o.xyz[1], o.xyz[2]],
+        [o.rpy[0], o.rpy[1], o.rpy[2]],
+    )
 }
 
 /// Inserts a parsed URDF as a multibody (roots fixed) placed at `world_from_base`.
@@ -183,7 +190,11 @@ pub fn insert(
     let materials: BTreeMap<String, [f32; 4]> = robot
         .materials
         .iter()
-        .filter_map(|m| m.color.as_ref().map(|c| (m.name.clone(), c.rgba.0.map(|x| x as f32))))
+        .filter_map(|m| {
+            m.color
+                .as_ref()
+                .map(|c| (m.name.clone(), c.rgba.0.map(|x| x as f32)))
+        })
         .collect();
     let mut visuals = Vec::new();
     for link in &robot.links {
@@ -229,13 +240,16 @@ pub fn insert(
 impl LoadedUrdf {
     /// The multibody joint of a named joint, or an error naming the file.
     pub fn joint(&self, name: &str) -> Result<MultibodyJointHandle> {
-        self.joints.get(name).copied().ok_or_else(|| SimError::Urdf {
-            path: self.path.clone(),
-            message: format!(
-                "no moving joint named `{name}` (joints: {})",
-                self.joints.keys().cloned().collect::<Vec<_>>().join(", ")
-            ),
-        })
+        self.joints
+            .get(name)
+            .copied()
+            .ok_or_else(|| SimError::Urdf {
+                path: self.path.clone(),
+                message: format!(
+                    "no moving joint named `{name}` (joints: {})",
+                    self.joints.keys().cloned().collect::<Vec<_>>().join(", ")
+                ),
+            })
     }
 
     /// The body a named link is attached to and the link's pose in it.

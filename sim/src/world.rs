@@ -108,7 +108,9 @@ pub struct World {
 }
 
 fn multiply_friction(b: ColliderBuilder, friction: f32) -> ColliderBuilder {
-    b.friction(friction).friction_combine_rule(CoefficientCombineRule::Multiply).restitution(0.0)
+    b.friction(friction)
+        .friction_combine_rule(CoefficientCombineRule::Multiply)
+        .restitution(0.0)
 }
 
 impl World {
@@ -135,35 +137,62 @@ impl World {
         let mut owners = HashMap::new();
 
         // Floor: a big box whose top face is z = 0.
-        let floor = phys.bodies.insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -5.0)));
+        let floor = phys
+            .bodies
+            .insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -5.0)));
         let fc = phys.colliders.insert_with_parent(
             multiply_friction(ColliderBuilder::cuboid(100.0, 100.0, 5.0), 1.0),
             floor,
             &mut phys.bodies,
         );
-        owners.insert(fc, ContactRef { body: BodyRef::Floor, link: "base_link".into() });
+        owners.insert(
+            fc,
+            ContactRef {
+                body: BodyRef::Floor,
+                link: "base_link".into(),
+            },
+        );
 
         // Robot: gravity-compensated, never asleep.
         let r = &scene.robot;
         let (rpath, rtext) = scene.read_asset(&r.urdf)?;
         let rdesc = urdf::parse(&rpath, &rtext)?;
-        let base = Pose::from_parts(Vector::from(r.base_position), quat_from_euler([0.0, 0.0, r.base_yaw]));
+        let base = Pose::from_parts(
+            Vector::from(r.base_position),
+            quat_from_euler([0.0, 0.0, r.base_yaw]),
+        );
         let robot_urdf = urdf::insert(
             &rpath,
             &rdesc,
             base,
-            RigidBodyBuilder::dynamic().gravity_scale(0.0).can_sleep(false),
+            RigidBodyBuilder::dynamic()
+                .gravity_scale(0.0)
+                .can_sleep(false),
             multiply_friction(ColliderBuilder::default().density(0.0), r.control.friction),
             &mut phys,
         )?;
         for (link, cols) in &robot_urdf.colliders {
             for c in cols {
-                owners.insert(*c, ContactRef { body: BodyRef::Robot, link: link.clone() });
+                owners.insert(
+                    *c,
+                    ContactRef {
+                        body: BodyRef::Robot,
+                        link: link.clone(),
+                    },
+                );
             }
         }
         for fj in &r.control.finger_joints {
-            let child = rdesc.joints.iter().find(|j| &j.name == fj).map(|j| j.child.link.clone());
-            for c in child.and_then(|l| robot_urdf.colliders.get(&l)).into_iter().flatten() {
+            let child = rdesc
+                .joints
+                .iter()
+                .find(|j| &j.name == fj)
+                .map(|j| j.child.link.clone());
+            for c in child
+                .and_then(|l| robot_urdf.colliders.get(&l))
+                .into_iter()
+                .flatten()
+            {
                 if let Some(col) = phys.colliders.get_mut(*c) {
                     col.set_friction(r.control.finger_friction);
                 }
@@ -185,15 +214,25 @@ impl World {
         )?;
         for (link, cols) in &desk_urdf.colliders {
             for c in cols {
-                owners.insert(*c, ContactRef { body: BodyRef::Desk, link: link.clone() });
+                owners.insert(
+                    *c,
+                    ContactRef {
+                        body: BodyRef::Desk,
+                        link: link.clone(),
+                    },
+                );
             }
         }
         let parts = &d.parts;
         let range = |name: &str| -> Result<[f32; 2]> {
-            let j = ddesc.joints.iter().find(|j| j.name == name).ok_or_else(|| SimError::Urdf {
-                path: dpath.clone(),
-                message: format!("no joint named `{name}`"),
-            })?;
+            let j = ddesc
+                .joints
+                .iter()
+                .find(|j| j.name == name)
+                .ok_or_else(|| SimError::Urdf {
+                    path: dpath.clone(),
+                    message: format!("no joint named `{name}`"),
+                })?;
             Ok([j.limit.lower as f32, j.limit.upper as f32])
         };
         let desk = Desk {
@@ -235,7 +274,10 @@ impl World {
                 _ => {
                     return Err(SimError::Urdf {
                         path: bpath,
-                        message: format!("a block URDF must have exactly one link, found {}", bdesc.links.len()),
+                        message: format!(
+                            "a block URDF must have exactly one link, found {}",
+                            bdesc.links.len()
+                        ),
                     })
                 }
             };
@@ -243,7 +285,11 @@ impl World {
                 .collision
                 .iter()
                 .filter_map(|c| match &c.geometry {
-                    rapier3d_urdf::urdf_rs::Geometry::Box { size } => Some([size[0] as f32 / 2.0, size[1] as f32 / 2.0, size[2] as f32 / 2.0]),
+                    rapier3d_urdf::urdf_rs::Geometry::Box { size } => Some([
+                        size[0] as f32 / 2.0,
+                        size[1] as f32 / 2.0,
+                        size[2] as f32 / 2.0,
+                    ]),
                     _ => None,
                 })
                 .collect();
@@ -253,13 +299,25 @@ impl World {
                     message: "a block URDF must have exactly one <box> collision".into(),
                 });
             };
-            let body = phys.bodies.insert(RigidBodyBuilder::dynamic().can_sleep(false));
+            let body = phys
+                .bodies
+                .insert(RigidBodyBuilder::dynamic().can_sleep(false));
             let col = phys.colliders.insert_with_parent(
-                multiply_friction(ColliderBuilder::cuboid(half[0], half[1], half[2]), b.friction).mass(b.mass),
+                multiply_friction(
+                    ColliderBuilder::cuboid(half[0], half[1], half[2]),
+                    b.friction,
+                )
+                .mass(b.mass),
                 body,
                 &mut phys.bodies,
             );
-            owners.insert(col, ContactRef { body: BodyRef::Block(i), link: "base_link".into() });
+            owners.insert(
+                col,
+                ContactRef {
+                    body: BodyRef::Block(i),
+                    link: "base_link".into(),
+                },
+            );
             block_visuals.push((
                 body,
                 Visual {
@@ -269,7 +327,10 @@ impl World {
                     link: b.name.clone(),
                 },
             ));
-            blocks.push(Block { body, half_extents: *half });
+            blocks.push(Block {
+                body,
+                half_extents: *half,
+            });
         }
 
         let mut world = World {
@@ -280,7 +341,11 @@ impl World {
             desk,
             blocks,
             block_visuals,
-            lights: Lights { led: false, bulb: false, button_was_pressed: false },
+            lights: Lights {
+                led: false,
+                bulb: false,
+                button_was_pressed: false,
+            },
             owners,
             steps: 0,
         };
@@ -332,7 +397,13 @@ impl World {
     /// Door, drawer, button and switch joint values.
     pub fn part_positions(&self) -> [f32; 4] {
         let m = &self.phys.multibody_joints;
-        [self.desk.door, self.desk.drawer, self.desk.button, self.desk.switch].map(|h| joints::position(m, h))
+        [
+            self.desk.door,
+            self.desk.drawer,
+            self.desk.button,
+            self.desk.switch,
+        ]
+        .map(|h| joints::position(m, h))
     }
 
     /// CALVIN's `robot_obs` (spec 3.1).
@@ -370,9 +441,19 @@ impl World {
         check_vector("robot_obs", robot_obs, ROBOT_OBS_LEN)?;
         check_vector("scene_obs", scene_obs, scene_obs_len(self.blocks.len()))?;
         let arm: [f32; 7] = robot_obs[7..14].try_into().unwrap_or_default();
-        self.robot.reset(&mut self.phys, arm, robot_obs[6], robot_obs[14]);
-        let m = [self.desk.door, self.desk.drawer, self.desk.button, self.desk.switch];
-        let targets: Vec<_> = m.iter().copied().zip(scene_obs[0..4].iter().copied()).collect();
+        self.robot
+            .reset(&mut self.phys, arm, robot_obs[6], robot_obs[14]);
+        let m = [
+            self.desk.door,
+            self.desk.drawer,
+            self.desk.button,
+            self.desk.switch,
+        ];
+        let targets: Vec<_> = m
+            .iter()
+            .copied()
+            .zip(scene_obs[0..4].iter().copied())
+            .collect();
         joints::set_positions(&mut self.phys, &targets);
         self.lights.bulb = scene_obs[4] > 0.5;
         self.lights.led = scene_obs[5] > 0.5;
@@ -381,7 +462,10 @@ impl World {
         self.lights.button_was_pressed = scene_obs[2] > 0.5 * (brange[0] + brange[1]);
         for (i, b) in self.blocks.iter().enumerate() {
             let s = &scene_obs[6 + 6 * i..12 + 6 * i];
-            let pose = Pose::from_parts(Vector::new(s[0], s[1], s[2]), quat_from_euler([s[3], s[4], s[5]]));
+            let pose = Pose::from_parts(
+                Vector::new(s[0], s[1], s[2]),
+                quat_from_euler([s[3], s[4], s[5]]),
+            );
             let body = &mut self.phys.bodies[b.body];
             body.set_position(pose, true);
             body.set_linvel(Vector::ZERO, true);
@@ -412,7 +496,11 @@ impl World {
         let mut out = BTreeSet::new();
         for &c in colliders {
             for pair in self.phys.narrow_phase.contact_pairs_with(c) {
-                let other = if pair.collider1 == c { pair.collider2 } else { pair.collider1 };
+                let other = if pair.collider1 == c {
+                    pair.collider2
+                } else {
+                    pair.collider1
+                };
                 let touching = pair
                     .manifolds()
                     .iter()
@@ -433,7 +521,11 @@ impl World {
         for cols in self.robot_urdf.colliders.values() {
             robot_cols.extend_from_slice(cols);
         }
-        let robot_contacts = self.contacts_of(&robot_cols).into_iter().filter(|c| c.body != BodyRef::Robot).collect();
+        let robot_contacts = self
+            .contacts_of(&robot_cols)
+            .into_iter()
+            .filter(|c| c.body != BodyRef::Robot)
+            .collect();
         let blocks = self
             .blocks
             .iter()
@@ -452,7 +544,12 @@ impl World {
                 }
             })
             .collect();
-        Snapshot { blocks, robot_contacts, joints: self.part_positions(), lights: self.lights }
+        Snapshot {
+            blocks,
+            robot_contacts,
+            joints: self.part_positions(),
+            lights: self.lights,
+        }
     }
 
     /// World pose of a robot link (including frame-only links such as `tcp` and `gripper_cam`).
@@ -465,7 +562,10 @@ impl World {
     pub fn visuals(&self) -> Vec<PlacedVisual> {
         let d = &self.scene.desk;
         let lights = &d.lights;
-        let front_links = [self.desk_child_link(&d.parts.door_joint), self.desk_child_link(&d.parts.drawer_joint)];
+        let front_links = [
+            self.desk_child_link(&d.parts.door_joint),
+            self.desk_child_link(&d.parts.drawer_joint),
+        ];
         let mut out = Vec::new();
         let all = self
             .robot_urdf
@@ -478,10 +578,21 @@ impl World {
             let mut rgba = v.rgba;
             if is_desk {
                 let rgb = if v.link == lights.led_link {
-                    if self.lights.led { lights.led_on } else { lights.off }
+                    if self.lights.led {
+                        lights.led_on
+                    } else {
+                        lights.off
+                    }
                 } else if v.link == lights.bulb_link {
-                    if self.lights.bulb { lights.bulb_on } else { lights.off }
-                } else if front_links.iter().any(|l| l.as_deref() == Some(v.link.as_str())) {
+                    if self.lights.bulb {
+                        lights.bulb_on
+                    } else {
+                        lights.off
+                    }
+                } else if front_links
+                    .iter()
+                    .any(|l| l.as_deref() == Some(v.link.as_str()))
+                {
                     d.front_color
                 } else if rgba[0] > 0.3 && rgba[0] > rgba[2] + 0.1 {
                     // Wood-coloured parts (desk body, shelf) take the scene's desk colour.
@@ -507,7 +618,14 @@ impl World {
             .get(joint)
             .and_then(|h| self.phys.multibody_joints.get(*h))
             .and_then(|(mb, l)| mb.link(l).map(|l| l.rigid_body_handle()))
-            .and_then(|rb| self.desk.urdf.bodies.iter().find(|(_, b)| **b == rb).map(|(n, _)| n.clone()))
+            .and_then(|rb| {
+                self.desk
+                    .urdf
+                    .bodies
+                    .iter()
+                    .find(|(_, b)| **b == rb)
+                    .map(|(n, _)| n.clone())
+            })
     }
 
     /// A hash of every body pose and velocity, every joint coordinate and the controller and
@@ -525,7 +643,11 @@ impl World {
         h.floats(&self.scene_obs());
         h.floats(&self.robot.target_position.to_array());
         h.floats(&self.robot.target_euler);
-        h.bytes(&[self.lights.led as u8, self.lights.bulb as u8, self.lights.button_was_pressed as u8]);
+        h.bytes(&[
+            self.lights.led as u8,
+            self.lights.bulb as u8,
+            self.lights.button_was_pressed as u8,
+        ]);
         h.0
     }
 
@@ -537,10 +659,16 @@ impl World {
 
 fn check_vector(what: &'static str, v: &[f32], len: usize) -> Result<()> {
     if v.len() != len {
-        return Err(SimError::InvalidState { what, message: format!("expected {len} numbers, got {}", v.len()) });
+        return Err(SimError::InvalidState {
+            what,
+            message: format!("expected {len} numbers, got {}", v.len()),
+        });
     }
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-        return Err(SimError::InvalidState { what, message: format!("element {i} is not a finite number") });
+        return Err(SimError::InvalidState {
+            what,
+            message: format!("element {i} is not a finite number"),
+        });
     }
     Ok(())
 }

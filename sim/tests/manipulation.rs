@@ -7,8 +7,21 @@ use rapier3d::math::Rotation;
 use std::f32::consts::{FRAC_PI_2, PI};
 
 const EVAL_ROBOT_OBS: [f32; 15] = [
-    0.02586889, -0.2313129, 0.5712808, 3.09045411, -0.02908596, 1.50013585, 0.07999963, -1.21779124, 1.03987629,
-    2.11978254, -2.34205014, -0.87015899, 1.64119093, 0.55344928, 1.0,
+    0.02586889,
+    -0.2313129,
+    0.5712808,
+    3.09045411,
+    -0.02908596,
+    1.50013585,
+    0.07999963,
+    -1.21779124,
+    1.03987629,
+    2.11978254,
+    -2.34205014,
+    -0.87015899,
+    1.64119093,
+    0.55344928,
+    1.0,
 ];
 
 /// Scene D with red at T0, blue at T1 (both yaw π/2), pink in slider_left; parts at 0.
@@ -29,7 +42,11 @@ fn move_to(w: &mut World, to: [f32; 3], yaw: f32, gripper: f32, steps: usize, se
     for i in 1..=steps + settle {
         let t = (i.min(steps) as f32) / steps as f32;
         let p = [0, 1, 2].map(|k| from[k] + (to[k] - from[k]) * t);
-        w.step(&Action::CartesianAbs { position: p, orientation: Orientation::Euler([PI, 0.0, yaw]), gripper });
+        w.step(&Action::CartesianAbs {
+            position: p,
+            orientation: Orientation::Euler([PI, 0.0, yaw]),
+            gripper,
+        });
     }
 }
 
@@ -53,13 +70,34 @@ fn grasp_lift_and_hold_a_block() {
     let end = w.scene_obs();
     let offset1 = [0, 1, 2].map(|k| end[6 + k] - tcp(&w)[k]);
     let dz = end[8] - start[8];
-    assert!(dz > 0.10, "block rose only {dz} m (start z {}, end z {})", start[8], end[8]);
-    let slip: f32 = (0..3).map(|k| (offset1[k] - offset0[k]).powi(2)).sum::<f32>().sqrt();
-    assert!(slip < 0.002, "block slipped {slip} m in the gripper over 2 s");
+    assert!(
+        dz > 0.10,
+        "block rose only {dz} m (start z {}, end z {})",
+        start[8],
+        end[8]
+    );
+    let slip: f32 = (0..3)
+        .map(|k| (offset1[k] - offset0[k]).powi(2))
+        .sum::<f32>()
+        .sqrt();
+    assert!(
+        slip < 0.002,
+        "block slipped {slip} m in the gripper over 2 s"
+    );
     let snap = w.snapshot();
     let red = &snap.blocks[0];
-    assert!(red.contacts.iter().all(|c| c.body == playtable_sim::BodyRef::Robot), "held block touches {:?}", red.contacts);
-    assert!(w.robot_obs()[6] > 0.035, "fingers should rest on the 4 cm block, width {}", w.robot_obs()[6]);
+    assert!(
+        red.contacts
+            .iter()
+            .all(|c| c.body == playtable_sim::BodyRef::Robot),
+        "held block touches {:?}",
+        red.contacts
+    );
+    assert!(
+        w.robot_obs()[6] > 0.035,
+        "fingers should rest on the 4 cm block, width {}",
+        w.robot_obs()[6]
+    );
 }
 
 #[test]
@@ -98,16 +136,26 @@ fn press_the_button_toggles_the_led_once() {
             led_changes += 1;
         }
     };
-    for target_z in [0.50, 0.485, 0.485, 0.485, 0.485, 0.485, 0.485, 0.52, 0.56, 0.56, 0.56, 0.56] {
+    for target_z in [
+        0.50, 0.485, 0.485, 0.485, 0.485, 0.485, 0.485, 0.52, 0.56, 0.56, 0.56, 0.56,
+    ] {
         for _ in 0..5 {
-            w.step(&Action::CartesianAbs { position: [-0.12, -0.12, target_z], orientation: Orientation::Euler([PI, 0.0, FRAC_PI_2]), gripper: -1.0 });
+            w.step(&Action::CartesianAbs {
+                position: [-0.12, -0.12, target_z],
+                orientation: Orientation::Euler([PI, 0.0, FRAC_PI_2]),
+                gripper: -1.0,
+            });
             watch(&w, &mut max_button);
         }
     }
     assert!(max_button > 0.01, "button pressed only {max_button} m");
     assert_eq!(led_changes, 1, "the LED must toggle exactly once per press");
     assert!(w.lights().led, "LED should be on after one press");
-    assert!(w.scene_obs()[2] < 0.003, "button did not spring back: {}", w.scene_obs()[2]);
+    assert!(
+        w.scene_obs()[2] < 0.003,
+        "button did not spring back: {}",
+        w.scene_obs()[2]
+    );
 }
 
 /// The switch knob is at the edge of the arm's reach for a vertical gripper (measured: the TCP
@@ -124,7 +172,11 @@ fn push_the_switch_up_turns_the_bulb_on() {
         for i in 1..=steps + settle {
             let t = (i.min(steps) as f32) / steps as f32;
             let p = [0, 1, 2].map(|k| from[k] + (to[k] - from[k]) * t);
-            w.step(&Action::CartesianAbs { position: p, orientation: o, gripper });
+            w.step(&Action::CartesianAbs {
+                position: p,
+                orientation: o,
+                gripper,
+            });
         }
     };
     // The knob stands on the lever's end nearer the robot: (0.255, 0.041) in scene D.
@@ -137,5 +189,8 @@ fn push_the_switch_up_turns_the_bulb_on() {
     go(&mut w, [x, y + 0.035, z + 0.0606], 1.0, 1, 10);
     let switch = w.scene_obs()[3];
     assert!(switch > 0.044, "switch moved only {switch} m");
-    assert!(w.lights().bulb, "bulb should be on with the switch at {switch}");
+    assert!(
+        w.lights().bulb,
+        "bulb should be on with the switch at {switch}"
+    );
 }

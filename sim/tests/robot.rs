@@ -8,8 +8,21 @@ fn world() -> World {
 
 /// CALVIN's eval reset vector (spec 6.5).
 pub const EVAL_ROBOT_OBS: [f32; 15] = [
-    0.02586889, -0.2313129, 0.5712808, 3.09045411, -0.02908596, 1.50013585, 0.07999963, -1.21779124, 1.03987629,
-    2.11978254, -2.34205014, -0.87015899, 1.64119093, 0.55344928, 1.0,
+    0.02586889,
+    -0.2313129,
+    0.5712808,
+    3.09045411,
+    -0.02908596,
+    1.50013585,
+    0.07999963,
+    -1.21779124,
+    1.03987629,
+    2.11978254,
+    -2.34205014,
+    -0.87015899,
+    1.64119093,
+    0.55344928,
+    1.0,
 ];
 
 #[test]
@@ -19,8 +32,16 @@ fn neutral_tcp_matches_calvin() {
     let want_pos = [0.02586889, -0.2313129, 0.5712808];
     let want_euler = [3.09045411, -0.02908596, 1.50013585];
     for k in 0..3 {
-        assert!((o[k] - want_pos[k]).abs() < 1e-3, "tcp position {:?} vs {want_pos:?}", &o[0..3]);
-        assert!((o[3 + k] - want_euler[k]).abs() < 0.01, "tcp euler {:?} vs {want_euler:?}", &o[3..6]);
+        assert!(
+            (o[k] - want_pos[k]).abs() < 1e-3,
+            "tcp position {:?} vs {want_pos:?}",
+            &o[0..3]
+        );
+        assert!(
+            (o[3 + k] - want_euler[k]).abs() < 0.01,
+            "tcp euler {:?} vs {want_euler:?}",
+            &o[3..6]
+        );
     }
     assert!((o[6] - 0.08).abs() < 1e-3, "gripper width {}", o[6]);
 }
@@ -33,7 +54,10 @@ fn zero_action_holds_pose() {
         w.step(&Action::hold());
     }
     let end = w.robot_obs();
-    let d: f32 = (0..3).map(|k| (end[k] - start[k]).powi(2)).sum::<f32>().sqrt();
+    let d: f32 = (0..3)
+        .map(|k| (end[k] - start[k]).powi(2))
+        .sum::<f32>()
+        .sqrt();
     assert!(d < 2e-3, "drifted {d} m: {start:?} -> {end:?}");
 }
 
@@ -49,9 +73,15 @@ fn constant_relative_x_moves_two_cm_per_step() {
     let steps: Vec<f32> = xs.windows(2).map(|p| p[1] - p[0]).collect();
     eprintln!("per-step x advance: {steps:?}");
     for s in &steps[5..] {
-        assert!((s - 0.02).abs() < 0.002, "steady-state step {s}, all {steps:?}");
+        assert!(
+            (s - 0.02).abs() < 0.002,
+            "steady-state step {s}, all {steps:?}"
+        );
     }
     // y and z stay put while x moves.
     let o = w.robot_obs();
-    assert!((o[1] + 0.2313).abs() < 0.01 && (o[2] - 0.5713).abs() < 0.01, "{o:?}");
+    assert!(
+        (o[1] + 0.2313).abs() < 0.01 && (o[2] - 0.5713).abs() < 0.01,
+        "{o:?}"
+    );
 }

@@ -4,14 +4,49 @@ use playtable_sim::{Action, BodyRef, Scene, World};
 use std::f32::consts::FRAC_PI_2;
 
 const EVAL_ROBOT_OBS: [f32; 15] = [
-    0.02586889, -0.2313129, 0.5712808, 3.09045411, -0.02908596, 1.50013585, 0.07999963, -1.21779124, 1.03987629,
-    2.11978254, -2.34205014, -0.87015899, 1.64119093, 0.55344928, 1.0,
+    0.02586889,
+    -0.2313129,
+    0.5712808,
+    3.09045411,
+    -0.02908596,
+    1.50013585,
+    0.07999963,
+    -1.21779124,
+    1.03987629,
+    2.11978254,
+    -2.34205014,
+    -0.87015899,
+    1.64119093,
+    0.55344928,
+    1.0,
 ];
 
 /// The first state of CALVIN's published chain list (spec 6.5).
 const FIRST_EVAL_SCENE_OBS: [f32; 24] = [
-    0.28, 0.22, 0.0, 0.088, 1.0, 1.0, -0.24085166, 0.09240447, 0.46099001, 0.0, 0.0, 1.88594101, 0.22999541,
-    -0.11999514, 0.45999001, 0.0, 0.0, 1.48814344, 0.07034163, 0.09240447, 0.46099001, 0.0, 0.0, 1.46839869,
+    0.28,
+    0.22,
+    0.0,
+    0.088,
+    1.0,
+    1.0,
+    -0.24085166,
+    0.09240447,
+    0.46099001,
+    0.0,
+    0.0,
+    1.88594101,
+    0.22999541,
+    -0.11999514,
+    0.45999001,
+    0.0,
+    0.0,
+    1.48814344,
+    0.07034163,
+    0.09240447,
+    0.46099001,
+    0.0,
+    0.0,
+    1.46839869,
 ];
 
 fn world() -> World {
@@ -21,23 +56,55 @@ fn world() -> World {
 #[test]
 fn reset_from_vectors_reproduces_them() {
     let mut w = world();
-    w.reset_from_obs(&EVAL_ROBOT_OBS, &FIRST_EVAL_SCENE_OBS).unwrap();
+    w.reset_from_obs(&EVAL_ROBOT_OBS, &FIRST_EVAL_SCENE_OBS)
+        .unwrap();
     let r = w.robot_obs();
     for k in 0..15 {
-        assert!((r[k] - EVAL_ROBOT_OBS[k]).abs() < 2e-3, "robot_obs[{k}] {} vs {}", r[k], EVAL_ROBOT_OBS[k]);
+        assert!(
+            (r[k] - EVAL_ROBOT_OBS[k]).abs() < 2e-3,
+            "robot_obs[{k}] {} vs {}",
+            r[k],
+            EVAL_ROBOT_OBS[k]
+        );
     }
     let s = w.scene_obs();
     for k in 0..24 {
         // Blocks settle by up to about 1 mm after the reset's physics step, as in CALVIN.
-        assert!((s[k] - FIRST_EVAL_SCENE_OBS[k]).abs() < 2e-3, "scene_obs[{k}] {} vs {}", s[k], FIRST_EVAL_SCENE_OBS[k]);
+        assert!(
+            (s[k] - FIRST_EVAL_SCENE_OBS[k]).abs() < 2e-3,
+            "scene_obs[{k}] {} vs {}",
+            s[k],
+            FIRST_EVAL_SCENE_OBS[k]
+        );
     }
     // The blocks rest where they were put: red and pink on the shelf, blue on the desk top.
     let snap = w.snapshot();
-    let on = |i: usize, link: &str| snap.blocks[i].contacts.iter().any(|c| c.body == BodyRef::Desk && c.link == link);
-    assert!(on(0, "plank_link"), "red contacts {:?}", snap.blocks[0].contacts);
-    assert!(on(1, "base_link"), "blue contacts {:?}", snap.blocks[1].contacts);
-    assert!(on(2, "plank_link"), "pink contacts {:?}", snap.blocks[2].contacts);
-    assert!(snap.robot_contacts.is_empty(), "robot touches {:?}", snap.robot_contacts);
+    let on = |i: usize, link: &str| {
+        snap.blocks[i]
+            .contacts
+            .iter()
+            .any(|c| c.body == BodyRef::Desk && c.link == link)
+    };
+    assert!(
+        on(0, "plank_link"),
+        "red contacts {:?}",
+        snap.blocks[0].contacts
+    );
+    assert!(
+        on(1, "base_link"),
+        "blue contacts {:?}",
+        snap.blocks[1].contacts
+    );
+    assert!(
+        on(2, "plank_link"),
+        "pink contacts {:?}",
+        snap.blocks[2].contacts
+    );
+    assert!(
+        snap.robot_contacts.is_empty(),
+        "robot touches {:?}",
+        snap.robot_contacts
+    );
 }
 
 #[test]
@@ -52,8 +119,16 @@ fn a_block_in_the_open_drawer_rests_on_the_drawer() {
     }
     let snap = w.snapshot();
     let blue = &snap.blocks[1];
-    assert!(blue.contacts.iter().any(|c| c.link == "drawer_link"), "blue contacts {:?}", blue.contacts);
-    assert!(blue.position[2] > 0.35 && blue.position[2] < 0.37, "blue z {}", blue.position[2]);
+    assert!(
+        blue.contacts.iter().any(|c| c.link == "drawer_link"),
+        "blue contacts {:?}",
+        blue.contacts
+    );
+    assert!(
+        blue.position[2] > 0.35 && blue.position[2] < 0.37,
+        "blue z {}",
+        blue.position[2]
+    );
 }
 
 #[test]
@@ -69,7 +144,13 @@ fn random_resets_are_seeded_and_collision_free() {
         a.reset_random(seed).unwrap();
         let snap = a.snapshot();
         for blk in &snap.blocks {
-            assert!(!blk.contacts.iter().any(|c| matches!(c.body, BodyRef::Block(_))), "seed {seed}: {:?}", blk.contacts);
+            assert!(
+                !blk.contacts
+                    .iter()
+                    .any(|c| matches!(c.body, BodyRef::Block(_))),
+                "seed {seed}: {:?}",
+                blk.contacts
+            );
         }
     }
 }
@@ -80,7 +161,15 @@ fn rollout(seed: u64) -> Vec<u64> {
     let mut hashes = Vec::new();
     for i in 0..40 {
         let t = i as f32 * 0.3;
-        w.step(&Action::CartesianRel([t.sin(), t.cos(), -0.5, 0.1, 0.0, -0.2, if i < 20 { 1.0 } else { -1.0 }]));
+        w.step(&Action::CartesianRel([
+            t.sin(),
+            t.cos(),
+            -0.5,
+            0.1,
+            0.0,
+            -0.2,
+            if i < 20 { 1.0 } else { -1.0 },
+        ]));
         hashes.push(w.state_hash());
     }
     hashes
@@ -106,7 +195,11 @@ fn rollouts_are_bit_identical_across_processes() {
     }
     let exe = std::env::current_exe().unwrap();
     let out = std::process::Command::new(exe)
-        .args(["--exact", "rollouts_are_bit_identical_across_processes", "--nocapture"])
+        .args([
+            "--exact",
+            "rollouts_are_bit_identical_across_processes",
+            "--nocapture",
+        ])
         .env("PLAYTABLE_CHILD", "1")
         .output()
         .unwrap();
@@ -124,18 +217,29 @@ fn rollouts_are_bit_identical_across_processes() {
 #[test]
 fn bad_reset_vectors_are_rejected() {
     let mut w = world();
-    let e = w.reset_from_obs(&EVAL_ROBOT_OBS[..14], &FIRST_EVAL_SCENE_OBS).unwrap_err();
-    assert!(e.to_string().contains("robot_obs: expected 15 numbers, got 14"), "{e}");
+    let e = w
+        .reset_from_obs(&EVAL_ROBOT_OBS[..14], &FIRST_EVAL_SCENE_OBS)
+        .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("robot_obs: expected 15 numbers, got 14"),
+        "{e}"
+    );
     let mut s = FIRST_EVAL_SCENE_OBS;
     s[7] = f32::NAN;
     let e = w.reset_from_obs(&EVAL_ROBOT_OBS, &s).unwrap_err();
-    assert!(e.to_string().contains("scene_obs: element 7 is not a finite number"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("scene_obs: element 7 is not a finite number"),
+        "{e}"
+    );
 }
 
 #[test]
 fn every_bundled_scene_builds() {
     for name in Scene::bundled_names() {
-        let mut w = World::new(&Scene::load(name).unwrap()).unwrap_or_else(|e| panic!("scene {name}: {e}"));
+        let mut w =
+            World::new(&Scene::load(name).unwrap()).unwrap_or_else(|e| panic!("scene {name}: {e}"));
         w.step(&Action::hold());
         assert_eq!(w.scene_obs().len(), 24);
     }
