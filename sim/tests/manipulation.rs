@@ -1,4 +1,7 @@
 //! Scripted absolute-pose motions that prove the world can be manipulated: grasp and lift a
+
+// The state vectors keep the spec's digits as published.
+#![allow(clippy::excessive_precision)]
 //! block, open the drawer, push the door, press the button, push the switch.
 
 use playtable_sim::math::quat_from_euler;
@@ -167,7 +170,7 @@ fn push_the_switch_up_turns_the_bulb_on() {
     assert!(!w.lights().bulb);
     let tilted = Rotation::from_rotation_x(0.6) * quat_from_euler([PI, 0.0, FRAC_PI_2]);
     let o = Orientation::Quaternion(tilted.to_array());
-    let mut go = |w: &mut World, to: [f32; 3], gripper: f32, steps: usize, settle: usize| {
+    let go = |w: &mut World, to: [f32; 3], gripper: f32, steps: usize, settle: usize| {
         let from = w.robot.target_position.to_array();
         for i in 1..=steps + settle {
             let t = (i.min(steps) as f32) / steps as f32;

@@ -1,5 +1,8 @@
 //! The robot against CALVIN's numbers: neutral FK, relative actions.
 
+// The state vectors keep the spec's digits as published.
+#![allow(clippy::excessive_precision)]
+
 use playtable_sim::{Action, Scene, World};
 
 fn world() -> World {

@@ -1,5 +1,8 @@
 //! Resets, determinism and contact snapshots.
 
+// The state vectors keep the spec's digits as published.
+#![allow(clippy::excessive_precision)]
+
 use playtable_sim::{Action, BodyRef, Scene, World};
 use std::f32::consts::FRAC_PI_2;
 

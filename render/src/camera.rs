@@ -1,0 +1,207 @@
+//! Pinhole cameras: pose, intrinsics, view and projection matrices.
+
+use glam::{Mat4, Vec3, Vec4};
+
+/// A camera: image size, vertical field of view, clip planes and pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraSpec {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Vertical field of view in degrees.
+    pub fov_y_deg: f32,
+    /// Near plane (m).
+    pub near: f32,
+    /// Far plane (m).
+    pub far: f32,
+    /// Eye position, world frame.
+    pub eye: [f32; 3],
+    /// Viewing direction, world frame.
+    pub forward: [f32; 3],
+    /// Up direction (need not be orthogonal to `forward`).
+    pub up: [f32; 3],
+}
+
+/// Pinhole intrinsics in pixels (principal point at the image centre).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Intrinsics {
+    /// Focal length along x (px).
+    pub fx: f32,
+    /// Focal length along y (px).
+    pub fy: f32,
+    /// Principal point x (px).
+    pub cx: f32,
+    /// Principal point y (px).
+    pub cy: f32,
+}
+
+impl CameraSpec {
+    /// A camera looking from `eye` at `target`, as OpenGL's look-at.
+    pub fn look_at(
+        width: u32,
+        height: u32,
+        fov_y_deg: f32,
+        near: f32,
+        far: f32,
+        eye: [f32; 3],
+        target: [f32; 3],
+        up: [f32; 3],
+    ) -> Self {
+        let forward = (Vec3::from(target) - Vec3::from(eye)).to_array();
+        CameraSpec {
+            width,
+            height,
+            fov_y_deg,
+            near,
+            far,
+            eye,
+            forward,
+            up,
+        }
+    }
+
+    /// Why this camera cannot be used, if it cannot.
+    pub fn problem(&self) -> Option<String> {
+        if self.width == 0 || self.height == 0 {
+            return Some("image size must be at least 1x1".into());
+        }
+        if !(self.fov_y_deg > 0.0 && self.fov_y_deg < 180.0) {
+            return Some(format!(
+                "field of view must be in (0, 180) degrees, got {}",
+                self.fov_y_deg
+            ));
+        }
+        if !(self.near > 0.0 && self.far > self.near) {
+            return Some("expected 0 < near < far".into());
+        }
+        let f = Vec3::from(self.forward);
+        let u = Vec3::from(self.up);
+        if !f.is_finite()
+            || !u.is_finite()
+            || f.length() < 1e-9
+            || f.normalize().cross(u).length() < 1e-6
+        {
+            return Some("forward must be non-zero and not parallel to up".into());
+        }
+        None
+    }
+
+    /// World-to-camera transform (right-handed, looking down -z, y up).
+    pub fn view(&self) -> Mat4 {
+        // OpenGL look-at: right = forward x up, true up = right x forward.
+        let f = Vec3::from(self.forward).normalize();
+        let r = f.cross(Vec3::from(self.up)).normalize();
+        let u = r.cross(f);
+        let e = Vec3::from(self.eye);
+        Mat4::from_cols(
+            Vec4::new(r.x, u.x, -f.x, 0.0),
+            Vec4::new(r.y, u.y, -f.y, 0.0),
+            Vec4::new(r.z, u.z, -f.z, 0.0),
+            Vec4::new(-r.dot(e), -u.dot(e), f.dot(e), 1.0),
+        )
+    }
+
+    /// Camera-to-clip transform (wgpu depth range 0-1).
+    pub fn projection(&self) -> Mat4 {
+        let f = 1.0 / (0.5 * self.fov_y_deg.to_radians()).tan();
+        let aspect = self.width as f32 / self.height as f32;
+        let (n, fa) = (self.near, self.far);
+        Mat4::from_cols(
+            Vec4::new(f / aspect, 0.0, 0.0, 0.0),
+            Vec4::new(0.0, f, 0.0, 0.0),
+            Vec4::new(0.0, 0.0, fa / (n - fa), -1.0),
+            Vec4::new(0.0, 0.0, n * fa / (n - fa), 0.0),
+        )
+    }
+
+    /// Pixel intrinsics.
+    pub fn intrinsics(&self) -> Intrinsics {
+        let fy = 0.5 * self.height as f32 / (0.5 * self.fov_y_deg.to_radians()).tan();
+        Intrinsics {
+            fx: fy,
+            fy,
+            cx: 0.5 * self.width as f32,
+            cy: 0.5 * self.height as f32,
+        }
+    }
+
+    /// The pixel (column, row; top-left origin, pixel centres at .5) a world point projects to,
+    /// and its depth along the optical axis.
+    pub fn project(&self, p: [f32; 3]) -> Option<([f32; 2], f32)> {
+        let c = self.view().transform_point3(Vec3::from(p));
+        if c.z >= 0.0 {
+            return None;
+        }
+        let k = self.intrinsics();
+        let depth = -c.z;
+        Some((
+            [k.cx + k.fx * c.x / depth, k.cy - k.fy * c.y / depth],
+            depth,
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn calvin_static_camera_focal_length() {
+        // Spec 3.3: 200x200, fov 10°, focal length 1143.0 px.
+        let c = CameraSpec::look_at(
+            200,
+            200,
+            10.0,
+            0.01,
+            10.0,
+            [2.87, -2.17, 2.56],
+            [0.0, 0.0, 0.4],
+            [0.4, 0.23, 0.89],
+        );
+        assert!(
+            (c.intrinsics().fx - 1143.0).abs() < 0.5,
+            "{:?}",
+            c.intrinsics()
+        );
+        let g = CameraSpec::look_at(
+            84,
+            84,
+            75.0,
+            0.01,
+            2.0,
+            [0.0; 3],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, -1.0],
+        );
+        assert!(
+            (g.intrinsics().fx - 54.74).abs() < 0.05,
+            "{:?}",
+            g.intrinsics()
+        );
+    }
+
+    #[test]
+    fn target_projects_to_the_centre() {
+        let c = CameraSpec::look_at(
+            200,
+            200,
+            10.0,
+            0.01,
+            10.0,
+            [2.0, -2.0, 2.0],
+            [0.0, 0.0, 0.4],
+            [0.0, 0.0, 1.0],
+        );
+        let (px, d) = c.project([0.0, 0.0, 0.4]).unwrap();
+        assert!(
+            (px[0] - 100.0).abs() < 1e-3 && (px[1] - 100.0).abs() < 1e-3,
+            "{px:?}"
+        );
+        assert!((d - Vec3::new(2.0, -2.0, 1.6).length()).abs() < 1e-4);
+        assert!(c.problem().is_none());
+        let mut bad = c;
+        bad.up = bad.forward;
+        assert!(bad.problem().is_some());
+    }
+}

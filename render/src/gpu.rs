@@ -1,0 +1,598 @@
+//! The wgpu device, pipeline, meshes, per-size render targets and readback.
+
+use std::collections::BTreeMap;
+use std::sync::mpsc;
+
+use bytemuck::{Pod, Zeroable};
+use glam::{Mat3, Mat4};
+use wgpu::util::DeviceExt;
+
+use crate::mesh::{MeshData, Vertex};
+use crate::{CameraSpec, Frame, Item, Lighting, MeshId, Pattern, RenderError, Shape};
+
+const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+const LINEAR_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
+const Z_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// Which adapter renders: recorded with every image, because images differ between rasterizers.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AdapterIdentity {
+    /// Adapter name, e.g. `llvmpipe (LLVM 15.0.6, 256 bits)`.
+    pub name: String,
+    /// Backend: `vulkan`, `gl`, `metal`, `dx12`.
+    pub backend: String,
+    /// Driver name, e.g. `llvmpipe`.
+    pub driver: String,
+    /// Driver details, e.g. `Mesa 22.3.6`.
+    pub driver_info: String,
+    /// `cpu` for software rasterizers, else the GPU kind.
+    pub device_type: String,
+}
+
+impl std::fmt::Display for AdapterIdentity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} ({}, {} {}, {})",
+            self.name, self.backend, self.driver, self.driver_info, self.device_type
+        )
+    }
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct CameraUniform {
+    view_proj: [f32; 16],
+    view: [f32; 16],
+    light: [f32; 4],
+    _pad: [f32; 28],
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Instance {
+    model: [f32; 16],
+    normal: [f32; 12],
+    color: [f32; 4],
+    pattern: [f32; 4],
+}
+
+struct GpuMesh {
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    count: u32,
+}
+
+struct Targets {
+    width: u32,
+    height: u32,
+    color: wgpu::Texture,
+    linear_depth: wgpu::Texture,
+    z: wgpu::TextureView,
+    color_view: wgpu::TextureView,
+    depth_view: wgpu::TextureView,
+    readback: wgpu::Buffer,
+    padded_row: u32,
+}
+
+/// An off-screen renderer on one wgpu device.
+pub struct Renderer {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    pipeline: wgpu::RenderPipeline,
+    bind_layout: wgpu::BindGroupLayout,
+    uniforms: Vec<(wgpu::Buffer, wgpu::BindGroup)>,
+    meshes: Vec<GpuMesh>,
+    capsules: BTreeMap<(u32, u32), MeshId>,
+    unit_box: MeshId,
+    unit_cylinder: MeshId,
+    unit_sphere: MeshId,
+    targets: Vec<Targets>,
+    instances: Option<(wgpu::Buffer, usize)>,
+    identity: AdapterIdentity,
+    lighting: Lighting,
+}
+
+fn align(n: u32, to: u32) -> u32 {
+    n.div_ceil(to) * to
+}
+
+impl Renderer {
+    /// Opens the best adapter wgpu finds (`WGPU_BACKEND=vulkan|gl` forces a backend).
+    pub fn new() -> Result<Renderer, RenderError> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: None,
+            apply_limit_buckets: false,
+        }))
+        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+        let info = adapter.get_info();
+        let identity = AdapterIdentity {
+            name: info.name.clone(),
+            backend: info.backend.to_string(),
+            driver: info.driver.clone(),
+            driver_info: info.driver_info.clone(),
+            device_type: format!("{:?}", info.device_type).to_lowercase(),
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("playtable"),
+            required_features: wgpu::Features::empty(),
+            required_limits:
+                wgpu::Limits::downlevel_webgl2_defaults().using_resolution(adapter.limits()),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| RenderError::Device {
+            adapter: identity.name.clone(),
+            message: e.to_string(),
+        })?;
+
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("playtable shader"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("shader.wgsl").into()),
+        });
+        let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("camera"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("playtable"),
+            bind_group_layouts: &[Some(&bind_layout)],
+            immediate_size: 0,
+        });
+        let instance_attrs = wgpu::vertex_attr_array![
+            2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4,
+            6 => Float32x4, 7 => Float32x4, 8 => Float32x4, 9 => Float32x4, 10 => Float32x4
+        ];
+        let vertex_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("playtable"),
+            layout: Some(&layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs"),
+                compilation_options: Default::default(),
+                buffers: &[
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<Vertex>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &vertex_attrs,
+                    }),
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: std::mem::size_of::<Instance>() as u64,
+                        step_mode: wgpu::VertexStepMode::Instance,
+                        attributes: &instance_attrs,
+                    }),
+                ],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                front_face: wgpu::FrontFace::Ccw,
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: Z_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs"),
+                compilation_options: Default::default(),
+                targets: &[
+                    Some(wgpu::ColorTargetState {
+                        format: COLOR_FORMAT,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    }),
+                    Some(wgpu::ColorTargetState {
+                        format: LINEAR_DEPTH_FORMAT,
+                        blend: None,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    }),
+                ],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let mut r = Renderer {
+            device,
+            queue,
+            pipeline,
+            bind_layout,
+            uniforms: Vec::new(),
+            meshes: Vec::new(),
+            capsules: BTreeMap::new(),
+            unit_box: MeshId(0),
+            unit_cylinder: MeshId(0),
+            unit_sphere: MeshId(0),
+            targets: Vec::new(),
+            instances: None,
+            identity,
+            lighting: Lighting::default(),
+        };
+        r.unit_box = r.add_mesh(&MeshData::unit_box());
+        r.unit_cylinder = r.add_mesh(&MeshData::unit_cylinder(32));
+        r.unit_sphere = r.add_mesh(&MeshData::capsule(1.0, 0.0, 16, 32));
+        Ok(r)
+    }
+
+    /// The adapter in use.
+    pub fn identity(&self) -> &AdapterIdentity {
+        &self.identity
+    }
+
+    /// Replaces the lighting.
+    pub fn set_lighting(&mut self, lighting: Lighting) {
+        self.lighting = lighting;
+    }
+
+    /// Uploads a triangle mesh for [`Shape::Mesh`].
+    pub fn add_mesh(&mut self, mesh: &MeshData) -> MeshId {
+        let vertices = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("vertices"),
+                contents: bytemuck::cast_slice(&mesh.vertices),
+                usage: wgpu::BufferUsages::VERTEX,
+            });
+        let indices = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("indices"),
+                contents: bytemuck::cast_slice(&mesh.indices),
+                usage: wgpu::BufferUsages::INDEX,
+            });
+        self.meshes.push(GpuMesh {
+            vertices,
+            indices,
+            count: mesh.indices.len() as u32,
+        });
+        MeshId(self.meshes.len() - 1)
+    }
+
+    /// The mesh and the scale that turn a shape into a unit mesh instance.
+    fn mesh_for(&mut self, shape: &Shape) -> (MeshId, [f32; 3]) {
+        match *shape {
+            Shape::Box(s) => (self.unit_box, s),
+            Shape::Cylinder { radius, length } => (self.unit_cylinder, [radius, radius, length]),
+            Shape::Sphere(r) => (self.unit_sphere, [r, r, r]),
+            Shape::Capsule { radius, length } => {
+                let key = (radius.to_bits(), length.to_bits());
+                let id = match self.capsules.get(&key) {
+                    Some(id) => *id,
+                    None => {
+                        let id = self.add_mesh(&MeshData::capsule(radius, length, 16, 32));
+                        self.capsules.insert(key, id);
+                        id
+                    }
+                };
+                (id, [1.0, 1.0, 1.0])
+            }
+            Shape::Mesh(id) => (id, [1.0, 1.0, 1.0]),
+        }
+    }
+
+    fn targets_for(&mut self, width: u32, height: u32) -> usize {
+        if let Some(i) = self
+            .targets
+            .iter()
+            .position(|t| t.width == width && t.height == height)
+        {
+            return i;
+        }
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let tex = |format, usage, label| {
+            self.device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size,
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let rw = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC;
+        let color = tex(COLOR_FORMAT, rw, "color");
+        let linear_depth = tex(LINEAR_DEPTH_FORMAT, rw, "linear depth");
+        let z = tex(Z_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT, "z")
+            .create_view(&Default::default());
+        let padded_row = align(width * 4, wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
+        let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: 2 * (padded_row * height) as u64,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        self.targets.push(Targets {
+            width,
+            height,
+            color_view: color.create_view(&Default::default()),
+            depth_view: linear_depth.create_view(&Default::default()),
+            color,
+            linear_depth,
+            z,
+            readback,
+            padded_row,
+        });
+        self.targets.len() - 1
+    }
+
+    fn uniform_slot(&mut self, i: usize) {
+        while self.uniforms.len() <= i {
+            let buf = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("camera"),
+                size: std::mem::size_of::<CameraUniform>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("camera"),
+                layout: &self.bind_layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: buf.as_entire_binding(),
+                }],
+            });
+            self.uniforms.push((buf, group));
+        }
+    }
+
+    /// Renders `items` from every camera and reads colour and depth back.
+    pub fn render(
+        &mut self,
+        items: &[Item],
+        cameras: &[CameraSpec],
+    ) -> Result<Vec<Frame>, RenderError> {
+        for (index, c) in cameras.iter().enumerate() {
+            if let Some(message) = c.problem() {
+                return Err(RenderError::Camera { index, message });
+            }
+        }
+        // Batch instances by mesh in first-appearance order, so draw order is deterministic.
+        let mut batches: Vec<(MeshId, Vec<Instance>)> = Vec::new();
+        for item in items {
+            let (mesh, scale) = self.mesh_for(&item.shape);
+            let model =
+                Mat4::from_cols_array(&item.world_from_item) * Mat4::from_scale(scale.into());
+            let n = Mat3::from_mat4(model).inverse().transpose();
+            let mut normal = [0.0f32; 12];
+            for (c, col) in [n.x_axis, n.y_axis, n.z_axis].iter().enumerate() {
+                normal[c * 4..c * 4 + 3].copy_from_slice(&col.to_array());
+            }
+            let pattern = match item.material.pattern {
+                Pattern::Plain => 0.0,
+                Pattern::Wood => 1.0,
+                Pattern::Checker => 2.0,
+            };
+            let inst = Instance {
+                model: model.to_cols_array(),
+                normal,
+                color: item.material.color,
+                pattern: [pattern, 0.0, 0.0, 0.0],
+            };
+            match batches.iter_mut().find(|(m, _)| *m == mesh) {
+                Some((_, v)) => v.push(inst),
+                None => batches.push((mesh, vec![inst])),
+            }
+        }
+        let flat: Vec<Instance> = batches
+            .iter()
+            .flat_map(|(_, v)| v.iter().copied())
+            .collect();
+        let needed = flat.len().max(1);
+        if self.instances.as_ref().is_none_or(|(_, cap)| *cap < needed) {
+            let buf = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("instances"),
+                size: (needed.next_power_of_two() * std::mem::size_of::<Instance>()) as u64,
+                usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            self.instances = Some((buf, needed.next_power_of_two()));
+        }
+        if !flat.is_empty() {
+            let (buf, _) = self.instances.as_ref().expect("allocated above");
+            self.queue.write_buffer(buf, 0, bytemuck::cast_slice(&flat));
+        }
+
+        let target_ids: Vec<usize> = cameras
+            .iter()
+            .map(|c| self.targets_for(c.width, c.height))
+            .collect();
+        self.uniform_slot(cameras.len().saturating_sub(1));
+        let l = self.lighting;
+        let toward = glam::Vec3::from(l.toward_light).normalize_or_zero();
+        for (i, c) in cameras.iter().enumerate() {
+            let view = c.view();
+            let u = CameraUniform {
+                view_proj: (c.projection() * view).to_cols_array(),
+                view: view.to_cols_array(),
+                light: [toward.x, toward.y, toward.z, l.ambient],
+                _pad: [0.0; 28],
+            };
+            self.queue
+                .write_buffer(&self.uniforms[i].0, 0, bytemuck::bytes_of(&u));
+        }
+
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("frame"),
+            });
+        for (i, c) in cameras.iter().enumerate() {
+            let t = &self.targets[target_ids[i]];
+            {
+                let far_bits = c.far.to_bits() as f64;
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("camera"),
+                    color_attachments: &[
+                        Some(wgpu::RenderPassColorAttachment {
+                            view: &t.color_view,
+                            depth_slice: None,
+                            resolve_target: None,
+                            ops: wgpu::Operations {
+                                load: wgpu::LoadOp::Clear(wgpu::Color {
+                                    r: 0.78,
+                                    g: 0.8,
+                                    b: 0.83,
+                                    a: 1.0,
+                                }),
+                                store: wgpu::StoreOp::Store,
+                            },
+                        }),
+                        Some(wgpu::RenderPassColorAttachment {
+                            view: &t.depth_view,
+                            depth_slice: None,
+                            resolve_target: None,
+                            ops: wgpu::Operations {
+                                load: wgpu::LoadOp::Clear(wgpu::Color {
+                                    r: far_bits,
+                                    g: 0.0,
+                                    b: 0.0,
+                                    a: 0.0,
+                                }),
+                                store: wgpu::StoreOp::Store,
+                            },
+                        }),
+                    ],
+                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                        view: &t.z,
+                        depth_ops: Some(wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(1.0),
+                            store: wgpu::StoreOp::Discard,
+                        }),
+                        stencil_ops: None,
+                    }),
+                    timestamp_writes: None,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                });
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &self.uniforms[i].1, &[]);
+                if let Some((buf, _)) = &self.instances {
+                    pass.set_vertex_buffer(1, buf.slice(..));
+                }
+                let mut first = 0u32;
+                for (mesh, insts) in &batches {
+                    let m = &self.meshes[mesh.0];
+                    pass.set_vertex_buffer(0, m.vertices.slice(..));
+                    pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
+                    let n = insts.len() as u32;
+                    pass.draw_indexed(0..m.count, 0, first..first + n);
+                    first += n;
+                }
+            }
+            for (k, tex) in [&t.color, &t.linear_depth].into_iter().enumerate() {
+                encoder.copy_texture_to_buffer(
+                    wgpu::TexelCopyTextureInfo {
+                        texture: tex,
+                        mip_level: 0,
+                        origin: wgpu::Origin3d::ZERO,
+                        aspect: wgpu::TextureAspect::All,
+                    },
+                    wgpu::TexelCopyBufferInfo {
+                        buffer: &t.readback,
+                        layout: wgpu::TexelCopyBufferLayout {
+                            offset: (k as u32 * t.padded_row * t.height) as u64,
+                            bytes_per_row: Some(t.padded_row),
+                            rows_per_image: Some(t.height),
+                        },
+                    },
+                    wgpu::Extent3d {
+                        width: t.width,
+                        height: t.height,
+                        depth_or_array_layers: 1,
+                    },
+                );
+            }
+        }
+        self.queue.submit([encoder.finish()]);
+        // Cameras of the same size share targets: read each camera before the next overwrites
+        // them would need separate submissions, so distinct sizes are required for now.
+        let mut seen = Vec::new();
+        for id in &target_ids {
+            if seen.contains(id) {
+                return Err(RenderError::Camera {
+                    index: seen.len(),
+                    message: "two cameras of the same size in one call".into(),
+                });
+            }
+            seen.push(*id);
+        }
+        let mut receivers = Vec::new();
+        for id in &target_ids {
+            let (tx, rx) = mpsc::channel();
+            self.targets[*id]
+                .readback
+                .slice(..)
+                .map_async(wgpu::MapMode::Read, move |r| {
+                    let _ = tx.send(r);
+                });
+            receivers.push(rx);
+        }
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let mut frames = Vec::with_capacity(cameras.len());
+        for (id, rx) in target_ids.iter().zip(receivers) {
+            rx.recv()
+                .map_err(|e| RenderError::Readback(e.to_string()))?
+                .map_err(|e| RenderError::Readback(e.to_string()))?;
+            let t = &self.targets[*id];
+            let (w, h, row) = (t.width as usize, t.height as usize, t.padded_row as usize);
+            let frame = {
+                let data = t
+                    .readback
+                    .slice(..)
+                    .get_mapped_range()
+                    .map_err(|e| RenderError::Readback(e.to_string()))?;
+                let mut rgb = Vec::with_capacity(w * h * 3);
+                let mut depth = Vec::with_capacity(w * h);
+                for y in 0..h {
+                    let c = &data[y * row..y * row + w * 4];
+                    for px in c.chunks_exact(4) {
+                        rgb.extend_from_slice(&px[..3]);
+                    }
+                    let d = &data[(h + y) * row..(h + y) * row + w * 4];
+                    for px in d.chunks_exact(4) {
+                        depth.push(f32::from_bits(u32::from_le_bytes([
+                            px[0], px[1], px[2], px[3],
+                        ])));
+                    }
+                }
+                Frame {
+                    width: t.width,
+                    height: t.height,
+                    rgb,
+                    depth,
+                }
+            };
+            t.readback.unmap();
+            frames.push(frame);
+        }
+        Ok(frames)
+    }
+}

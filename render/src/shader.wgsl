@@ -1,0 +1,86 @@
+// playtable's one shader: Lambert shading with one directional light plus ambient, an optional
+// procedural pattern (wood grain, floor checker), and linear view depth written as f32 bits to
+// an R32Uint target so depth reads back on every backend (GL cannot copy depth textures).
+
+struct Camera {
+    view_proj: mat4x4<f32>,
+    view: mat4x4<f32>,
+    // xyz: unit direction toward the light (world), w: ambient share.
+    light: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> cam: Camera;
+
+struct VertexIn {
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) m0: vec4<f32>,
+    @location(3) m1: vec4<f32>,
+    @location(4) m2: vec4<f32>,
+    @location(5) m3: vec4<f32>,
+    @location(6) n0: vec4<f32>,
+    @location(7) n1: vec4<f32>,
+    @location(8) n2: vec4<f32>,
+    @location(9) color: vec4<f32>,
+    @location(10) pattern: vec4<f32>,
+};
+
+struct VertexOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) normal: vec3<f32>,
+    @location(1) world: vec3<f32>,
+    @location(2) color: vec4<f32>,
+    @location(3) view_depth: f32,
+    @location(4) @interpolate(flat) pattern: u32,
+};
+
+@vertex
+fn vs(v: VertexIn) -> VertexOut {
+    let model = mat4x4<f32>(v.m0, v.m1, v.m2, v.m3);
+    let normal_m = mat3x3<f32>(v.n0.xyz, v.n1.xyz, v.n2.xyz);
+    let world = model * vec4<f32>(v.position, 1.0);
+    var out: VertexOut;
+    out.clip = cam.view_proj * world;
+    out.normal = normal_m * v.normal;
+    out.world = world.xyz;
+    out.color = v.color;
+    out.view_depth = -(cam.view * world).z;
+    out.pattern = u32(v.pattern.x);
+    return out;
+}
+
+struct FragmentOut {
+    @location(0) color: vec4<f32>,
+    @location(1) depth: u32,
+};
+
+fn pattern_shade(kind: u32, p: vec3<f32>) -> f32 {
+    if kind == 1u {
+        // Wood: bands along x, bent by slow waves, with a fine grain.
+        let bend = sin(p.y * 9.0 + p.z * 7.0) * 0.6 + sin(p.x * 2.3) * 1.5;
+        let bands = 0.5 + 0.5 * sin(p.x * 45.0 + bend * 3.0);
+        let grain = 0.5 + 0.5 * sin(p.x * 310.0 + bend * 20.0);
+        return 0.86 + 0.12 * bands + 0.04 * grain;
+    }
+    if kind == 2u {
+        // CALVIN's floor: a 0.5 m checker of (222, 222, 222) and white.
+        let c = (i32(floor(p.x * 2.0)) + i32(floor(p.y * 2.0))) & 1;
+        return select(1.0, 222.0 / 255.0, c == 0);
+    }
+    return 1.0;
+}
+
+@fragment
+fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> FragmentOut {
+    var n = normalize(in.normal);
+    if !front {
+        n = -n;
+    }
+    let diffuse = max(dot(n, cam.light.xyz), 0.0);
+    let shade = cam.light.w + (1.0 - cam.light.w) * diffuse;
+    let base = in.color.rgb * pattern_shade(in.pattern, in.world);
+    var out: FragmentOut;
+    out.color = vec4<f32>(clamp(base * shade, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+    out.depth = bitcast<u32>(in.view_depth);
+    return out;
+}

@@ -1,0 +1,139 @@
+//! The renderer on whatever adapter this machine has (Mesa's lavapipe/llvmpipe without a GPU).
+
+use playtable_render::{CameraSpec, Item, Material, Pattern, Renderer, Shape};
+
+fn translation(x: f32, y: f32, z: f32) -> [f32; 16] {
+    [
+        1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, x, y, z, 1.0,
+    ]
+}
+
+fn plain(rgb: [f32; 3]) -> Material {
+    Material {
+        color: [rgb[0], rgb[1], rgb[2], 1.0],
+        pattern: Pattern::Plain,
+    }
+}
+
+#[test]
+fn depth_and_colour_where_geometry_says() {
+    let mut r = Renderer::new().expect("an adapter (run scripts/setup.sh)");
+    // A red 0.2 m cube 2 m in front of a camera looking down -z... here along +x.
+    let items = [
+        Item {
+            shape: Shape::Box([0.2, 0.2, 0.2]),
+            world_from_item: translation(2.0, 0.0, 0.0),
+            material: plain([1.0, 0.0, 0.0]),
+        },
+        Item {
+            shape: Shape::Sphere(0.1),
+            world_from_item: translation(3.0, 0.5, 0.0),
+            material: plain([0.0, 0.0, 1.0]),
+        },
+    ];
+    let cams = [
+        CameraSpec::look_at(
+            64,
+            48,
+            40.0,
+            0.01,
+            10.0,
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ),
+        CameraSpec::look_at(
+            30,
+            30,
+            60.0,
+            0.01,
+            5.0,
+            [2.0, 0.0, 1.0],
+            [2.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+        ),
+    ];
+    let frames = r.render(&items, &cams).unwrap();
+    let f = &frames[0];
+    assert_eq!(
+        (f.width, f.height, f.rgb.len(), f.depth.len()),
+        (64, 48, 64 * 48 * 3, 64 * 48)
+    );
+    // The cube's near face is at x = 1.9: depth along the optical axis is 1.9 at the centre.
+    let (cx, cy) = (32usize, 24usize);
+    let d = f.depth[cy * 64 + cx];
+    assert!((d - 1.9).abs() < 0.005, "centre depth {d}");
+    let px = &f.rgb[(cy * 64 + cx) * 3..(cy * 64 + cx) * 3 + 3];
+    assert!(
+        px[0] > 100 && px[1] < 30 && px[2] < 30,
+        "centre colour {px:?}"
+    );
+    // Background reads the far plane.
+    assert_eq!(f.depth[0], 10.0);
+    // The sphere (centre (3, 0.5, 0)) projects left of centre: +y is image left when looking
+    // along +x with z up.
+    let (p, depth) = cams[0].project([3.0, 0.5, 0.0]).unwrap();
+    let (sx, sy) = (p[0] as usize, p[1] as usize);
+    assert!(sx < cx, "sphere column {sx}");
+    let sd = f.depth[sy * 64 + sx];
+    assert!(
+        (sd - (depth - 0.1)).abs() < 0.01,
+        "sphere depth {sd} vs {}",
+        depth - 0.1
+    );
+    let spx = &f.rgb[(sy * 64 + sx) * 3..(sy * 64 + sx) * 3 + 3];
+    assert!(spx[2] > 100 && spx[0] < 30, "sphere colour {spx:?}");
+    // Second camera looks straight down on the cube's top face (z = 0.1) from z = 1.
+    let g = &frames[1];
+    let d = g.depth[15 * 30 + 15];
+    assert!((d - 0.9).abs() < 0.005, "top-down depth {d}");
+}
+
+#[test]
+fn same_input_renders_bit_identical_images() {
+    let mut r = Renderer::new().expect("an adapter");
+    let items = [Item {
+        shape: Shape::Capsule {
+            radius: 0.05,
+            length: 0.2,
+        },
+        world_from_item: translation(1.0, 0.1, 0.0),
+        material: Material {
+            color: [0.7, 0.5, 0.3, 1.0],
+            pattern: Pattern::Wood,
+        },
+    }];
+    let cams = [CameraSpec::look_at(
+        50,
+        40,
+        45.0,
+        0.01,
+        4.0,
+        [0.0, 0.0, 0.2],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+    )];
+    let a = r.render(&items, &cams).unwrap();
+    let b = r.render(&items, &cams).unwrap();
+    assert_eq!(a, b);
+    let mut fresh = Renderer::new().unwrap();
+    assert_eq!(a, fresh.render(&items, &cams).unwrap());
+    assert!(a[0].rgb.iter().any(|&v| v != a[0].rgb[0]), "image is blank");
+}
+
+#[test]
+fn bad_cameras_are_refused() {
+    let mut r = Renderer::new().expect("an adapter");
+    let cams = [CameraSpec::look_at(
+        10,
+        10,
+        200.0,
+        0.01,
+        4.0,
+        [0.0; 3],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+    )];
+    let e = r.render(&[], &cams).unwrap_err().to_string();
+    assert!(e.contains("camera 0: field of view"), "{e}");
+}
