@@ -23,6 +23,34 @@ pub struct CameraSpec {
     pub up: [f32; 3],
 }
 
+/// Image size, field of view and clip planes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lens {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Vertical field of view in degrees.
+    pub fov_y_deg: f32,
+    /// Near plane (m).
+    pub near: f32,
+    /// Far plane (m).
+    pub far: f32,
+}
+
+impl Lens {
+    /// A lens from its numbers.
+    pub fn new(width: u32, height: u32, fov_y_deg: f32, near: f32, far: f32) -> Lens {
+        Lens {
+            width,
+            height,
+            fov_y_deg,
+            near,
+            far,
+        }
+    }
+}
+
 /// Pinhole intrinsics in pixels (principal point at the image centre).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Intrinsics {
@@ -38,17 +66,20 @@ pub struct Intrinsics {
 
 impl CameraSpec {
     /// A camera looking from `eye` at `target`, as OpenGL's look-at.
-    pub fn look_at(
-        width: u32,
-        height: u32,
-        fov_y_deg: f32,
-        near: f32,
-        far: f32,
-        eye: [f32; 3],
-        target: [f32; 3],
-        up: [f32; 3],
-    ) -> Self {
+    pub fn look_at(lens: Lens, eye: [f32; 3], target: [f32; 3], up: [f32; 3]) -> Self {
         let forward = (Vec3::from(target) - Vec3::from(eye)).to_array();
+        CameraSpec::looking(lens, eye, forward, up)
+    }
+
+    /// A camera at `eye` looking along `forward`.
+    pub fn looking(lens: Lens, eye: [f32; 3], forward: [f32; 3], up: [f32; 3]) -> Self {
+        let Lens {
+            width,
+            height,
+            fov_y_deg,
+            near,
+            far,
+        } = lens;
         CameraSpec {
             width,
             height,
@@ -150,11 +181,7 @@ mod tests {
     fn calvin_static_camera_focal_length() {
         // Spec 3.3: 200x200, fov 10°, focal length 1143.0 px.
         let c = CameraSpec::look_at(
-            200,
-            200,
-            10.0,
-            0.01,
-            10.0,
+            Lens::new(200, 200, 10.0, 0.01, 10.0),
             [2.87, -2.17, 2.56],
             [0.0, 0.0, 0.4],
             [0.4, 0.23, 0.89],
@@ -165,11 +192,7 @@ mod tests {
             c.intrinsics()
         );
         let g = CameraSpec::look_at(
-            84,
-            84,
-            75.0,
-            0.01,
-            2.0,
+            Lens::new(84, 84, 75.0, 0.01, 2.0),
             [0.0; 3],
             [0.0, 1.0, 0.0],
             [0.0, 0.0, -1.0],
@@ -184,11 +207,7 @@ mod tests {
     #[test]
     fn target_projects_to_the_centre() {
         let c = CameraSpec::look_at(
-            200,
-            200,
-            10.0,
-            0.01,
-            10.0,
+            Lens::new(200, 200, 10.0, 0.01, 10.0),
             [2.0, -2.0, 2.0],
             [0.0, 0.0, 0.4],
             [0.0, 0.0, 1.0],

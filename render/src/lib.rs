@@ -9,7 +9,7 @@ mod camera;
 mod gpu;
 pub mod mesh;
 
-pub use camera::{CameraSpec, Intrinsics};
+pub use camera::{CameraSpec, Intrinsics, Lens};
 pub use gpu::{AdapterIdentity, Renderer};
 
 /// Errors of the renderer.

@@ -1,6 +1,6 @@
 //! The renderer on whatever adapter this machine has (Mesa's lavapipe/llvmpipe without a GPU).
 
-use playtable_render::{CameraSpec, Item, Material, Pattern, Renderer, Shape};
+use playtable_render::{CameraSpec, Item, Lens, Material, Pattern, Renderer, Shape};
 
 fn translation(x: f32, y: f32, z: f32) -> [f32; 16] {
     [
@@ -33,21 +33,13 @@ fn depth_and_colour_where_geometry_says() {
     ];
     let cams = [
         CameraSpec::look_at(
-            64,
-            48,
-            40.0,
-            0.01,
-            10.0,
+            Lens::new(64, 48, 40.0, 0.01, 10.0),
             [0.0, 0.0, 0.0],
             [1.0, 0.0, 0.0],
             [0.0, 0.0, 1.0],
         ),
         CameraSpec::look_at(
-            30,
-            30,
-            60.0,
-            0.01,
-            5.0,
+            Lens::new(30, 30, 60.0, 0.01, 5.0),
             [2.0, 0.0, 1.0],
             [2.0, 0.0, 0.0],
             [1.0, 0.0, 0.0],
@@ -104,11 +96,7 @@ fn same_input_renders_bit_identical_images() {
         },
     }];
     let cams = [CameraSpec::look_at(
-        50,
-        40,
-        45.0,
-        0.01,
-        4.0,
+        Lens::new(50, 40, 45.0, 0.01, 4.0),
         [0.0, 0.0, 0.2],
         [1.0, 0.0, 0.0],
         [0.0, 0.0, 1.0],
@@ -125,11 +113,7 @@ fn same_input_renders_bit_identical_images() {
 fn bad_cameras_are_refused() {
     let mut r = Renderer::new().expect("an adapter");
     let cams = [CameraSpec::look_at(
-        10,
-        10,
-        200.0,
-        0.01,
-        4.0,
+        Lens::new(10, 10, 200.0, 0.01, 4.0),
         [0.0; 3],
         [1.0, 0.0, 0.0],
         [0.0, 0.0, 1.0],
