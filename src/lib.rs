@@ -6,7 +6,10 @@
 //! protocol and the renderer wiring.
 
 pub use playtable_policy as policy;
+pub use playtable_render as render;
 pub use playtable_sim as sim;
 
+pub mod env;
 pub mod files;
+pub mod images;
 pub mod rollout;

@@ -5,8 +5,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use playtable::files;
+use playtable::env::Env;
 use playtable::sim::{Action, Scene, World};
+use playtable::{files, images};
 use serde_json::json;
 
 #[derive(Parser)]
@@ -49,7 +50,8 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Time one control step (8 physics substeps + IK + observation vectors).
+    /// Time one control step (8 physics substeps + IK + observation vectors), and with
+    /// `--render` also rendering both cameras and reading colour and depth back.
     Bench {
         /// Bundled scene name or path.
         #[arg(long, default_value = "D")]
@@ -57,10 +59,42 @@ enum Command {
         /// Number of control steps to time.
         #[arg(long, default_value_t = 2000)]
         steps: usize,
+        /// Also time rendering every camera each step.
+        #[arg(long)]
+        render: bool,
+    },
+    /// Which graphics adapter renders, and whether rendering both cameras works.
+    Doctor {
+        /// Bundled scene name or path to render as the check.
+        #[arg(long, default_value = "D")]
+        scene: String,
+    },
+    /// Render every camera of a scene: PNG colour, .npy depth, 16-bit PNG depth, cameras.json.
+    Render {
+        /// Bundled scene name or path.
+        #[arg(long, default_value = "D")]
+        scene: String,
+        /// Reset file {"robot_obs": [...15], "scene_obs": [...24]}; default: a seeded random layout.
+        #[arg(long)]
+        reset: Option<PathBuf>,
+        /// Seed of the random layout when no reset file is given.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output folder (created if missing).
+        #[arg(long)]
+        out: PathBuf,
     },
 }
 
 fn main() {
+    // lavapipe prints warnings at every start without a runtime dir; give it a private one.
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let dir = std::env::temp_dir().join(format!("playtable-runtime-{}", std::process::id()));
+        if std::fs::create_dir_all(&dir).is_ok() {
+            // Single-threaded here, before anything reads the environment.
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    }
     if let Err(e) = run(Cli::parse()) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
@@ -82,7 +116,18 @@ fn run(cli: Cli) -> Result<()> {
             actions,
             out,
         } => rollout(&scene, reset.as_deref(), seed, &actions, out.as_deref()),
-        Command::Bench { scene, steps } => bench(&scene, steps),
+        Command::Bench {
+            scene,
+            steps,
+            render,
+        } => bench(&scene, steps, render),
+        Command::Doctor { scene } => doctor(&scene),
+        Command::Render {
+            scene,
+            reset,
+            seed,
+            out,
+        } => render(&scene, reset.as_deref(), seed, &out),
     }
 }
 
@@ -172,15 +217,7 @@ fn rollout(
 ) -> Result<()> {
     let actions = files::read_actions(actions)?;
     let mut world = load_world(spec)?;
-    match reset {
-        Some(path) => {
-            let state = files::read_reset(path)?;
-            world
-                .reset_from_obs(&state.robot_obs, &state.scene_obs)
-                .with_context(|| format!("{}: cannot reset from this state", path.display()))?;
-        }
-        None => world.reset_random(seed).context("random reset")?,
-    }
+    reset_world(&mut world, reset, seed)?;
     match out {
         Some(path) => {
             files::write_atomically(path, |w| playtable::rollout::run(&mut world, &actions, w))
@@ -193,8 +230,122 @@ fn rollout(
     }
 }
 
-fn bench(spec: &str, steps: usize) -> Result<()> {
-    let mut world = load_world(spec)?;
+fn reset_world(world: &mut World, reset: Option<&Path>, seed: u64) -> Result<()> {
+    match reset {
+        Some(path) => {
+            let state = files::read_reset(path)?;
+            world
+                .reset_from_obs(&state.robot_obs, &state.scene_obs)
+                .with_context(|| format!("{}: cannot reset from this state", path.display()))
+        }
+        None => world.reset_random(seed).context("random reset"),
+    }
+}
+
+fn load_env(spec: &str, render: bool) -> Result<Env> {
+    let scene = Scene::load(spec).with_context(|| format!("loading scene `{spec}`"))?;
+    Env::new(&scene, render).with_context(|| format!("building scene `{spec}`"))
+}
+
+fn doctor(spec: &str) -> Result<()> {
+    println!("playtable {}", env!("CARGO_PKG_VERSION"));
+    match std::env::var("WGPU_BACKEND") {
+        Ok(b) => println!("WGPU_BACKEND={b} (forced)"),
+        Err(_) => println!("WGPU_BACKEND not set: wgpu picks the best adapter"),
+    }
+    let mut env = load_env(spec, true)?;
+    let id = env
+        .renderer()
+        .map(|r| r.identity().clone())
+        .context("no renderer")?;
+    println!("adapter:  {}", id.name);
+    println!("backend:  {}", id.backend);
+    println!("driver:   {} {}", id.driver, id.driver_info);
+    println!("type:     {}", id.device_type);
+    let start = Instant::now();
+    let images = env.render().context("rendering the scene's cameras")?;
+    let first = start.elapsed();
+    let start = Instant::now();
+    let n = 20;
+    for _ in 0..n {
+        env.render()?;
+    }
+    let per = start.elapsed().as_secs_f64() * 1e3 / n as f64;
+    for im in &images {
+        let f = &im.frame;
+        let drawn = f.depth.iter().filter(|d| **d < im.spec.far).count();
+        anyhow::ensure!(drawn > 0, "camera `{}` rendered nothing", im.name);
+        println!(
+            "camera {:<8} {}x{} ok ({} of {} pixels hit geometry)",
+            im.name,
+            f.width,
+            f.height,
+            drawn,
+            f.depth.len()
+        );
+    }
+    println!("rendering works: first frame {:.1} ms, then {per:.2} ms per frame (all cameras, colour + depth read back)", first.as_secs_f64() * 1e3);
+    Ok(())
+}
+
+fn render(spec: &str, reset: Option<&Path>, seed: u64, out: &Path) -> Result<()> {
+    let mut env = load_env(spec, true)?;
+    reset_world(&mut env.world, reset, seed)?;
+    let images = env.render()?;
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("{}: cannot create folder", out.display()))?;
+    let id = env
+        .renderer()
+        .map(|r| r.identity().clone())
+        .context("no renderer")?;
+    let mut cameras = serde_json::Map::new();
+    for im in &images {
+        let f = &im.frame;
+        images::write_rgb_png(&out.join(format!("{}_rgb.png", im.name)), f)?;
+        images::write_depth_npy(&out.join(format!("{}_depth.npy", im.name)), f)?;
+        images::write_depth_png(&out.join(format!("{}_depth.png", im.name)), f)?;
+        let k = im.spec.intrinsics();
+        let camera_from_world = im.spec.view();
+        cameras.insert(
+            im.name.clone(),
+            json!({
+                "width": f.width, "height": f.height, "fov_y_deg": im.spec.fov_y_deg,
+                "near": im.spec.near, "far": im.spec.far,
+                "intrinsics": {"fx": k.fx, "fy": k.fy, "cx": k.cx, "cy": k.cy},
+                "eye": im.spec.eye, "forward": im.spec.forward, "up": im.spec.up,
+                "camera_from_world": camera_from_world.to_cols_array_2d(),
+                "world_from_camera": camera_from_world.inverse().to_cols_array_2d(),
+                "conventions": "camera frame: x right, y up, looking down -z (OpenGL); matrices column-major; depth in metres along the optical axis",
+            }),
+        );
+    }
+    let report = json!({
+        "scene": env.world.scene.name,
+        "renderer": {"adapter": id.name, "backend": id.backend, "driver": id.driver, "driver_info": id.driver_info, "device_type": id.device_type},
+        "robot_obs": env.world.robot_obs(),
+        "scene_obs": env.world.scene_obs(),
+        "cameras": cameras,
+    });
+    files::write_atomically(&out.join("cameras.json"), |w| {
+        Ok(serde_json::to_writer_pretty(w, &report)?)
+    })?;
+    for im in &images {
+        println!(
+            "{}: {}_rgb.png, {}_depth.npy, {}_depth.png",
+            out.display(),
+            im.name,
+            im.name,
+            im.name
+        );
+    }
+    println!("{}: cameras.json (renderer: {id})", out.display());
+    Ok(())
+}
+
+fn bench(spec: &str, steps: usize, with_render: bool) -> Result<()> {
+    let mut env = load_env(spec, with_render)?;
+    let mut render_times = Vec::new();
+    let world = &mut env.world;
     world.reset_random(0)?;
     let mut times = Vec::with_capacity(steps);
     let mut checksum = 0.0f32;
@@ -219,6 +370,15 @@ fn bench(spec: &str, steps: usize) -> Result<()> {
             world.reset_random(i as u64)?;
         }
     }
+    if with_render {
+        for _ in 0..steps.max(1) {
+            let start = Instant::now();
+            env.render()?;
+            render_times.push(start.elapsed().as_secs_f64() * 1e3);
+            env.world.step(&Action::hold());
+        }
+    }
+    let world = &env.world;
     times.sort_by(f64::total_cmp);
     let q = |p: f64| times[((times.len() - 1) as f64 * p) as usize];
     let mean = times.iter().sum::<f64>() / times.len() as f64;
@@ -229,6 +389,16 @@ fn bench(spec: &str, steps: usize) -> Result<()> {
         world.scene.physics.substeps
     );
     println!("  median {:.3} ms   p90 {:.3} ms   p99 {:.3} ms   mean {:.3} ms   ({:.0} steps/s on one core)", q(0.5), q(0.9), q(0.99), mean, 1e3 / mean);
+    if !render_times.is_empty() {
+        render_times.sort_by(f64::total_cmp);
+        let r = |p: f64| render_times[((render_times.len() - 1) as f64 * p) as usize];
+        let id = env
+            .renderer()
+            .map(|r| r.identity().to_string())
+            .unwrap_or_default();
+        println!("  render all cameras + read colour and depth back: median {:.3} ms   p90 {:.3} ms   p99 {:.3} ms", r(0.5), r(0.9), r(0.99));
+        println!("  renderer: {id}");
+    }
     println!("  (checksum {checksum:.3})");
     Ok(())
 }

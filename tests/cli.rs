@@ -216,3 +216,53 @@ fn scene_file_errors_name_file_and_field() {
     let o = playtable(&["info", "--scene", &path]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+#[test]
+fn doctor_and_render_work_on_this_machine() {
+    let o = playtable(&["doctor"]);
+    assert!(o.status.success(), "doctor failed: {}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("adapter:") && out.contains("backend:") && out.contains("rendering works"),
+        "{out}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let o = playtable(&[
+        "render",
+        "--scene",
+        "D",
+        "--seed",
+        "3",
+        "--out",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "render failed: {}", stderr(&o));
+    for cam in ["static", "gripper"] {
+        let rgb = image::open(dir.path().join(format!("{cam}_rgb.png"))).unwrap();
+        let depth = image::open(dir.path().join(format!("{cam}_depth.png"))).unwrap();
+        let want = if cam == "static" { 200 } else { 84 };
+        assert_eq!((rgb.width(), rgb.height()), (want, want));
+        assert!(
+            matches!(depth, image::DynamicImage::ImageLuma16(_)),
+            "depth preview must be 16-bit"
+        );
+        let npy = std::fs::read(dir.path().join(format!("{cam}_depth.npy"))).unwrap();
+        assert_eq!(&npy[..6], b"\x93NUMPY");
+        let hlen = u16::from_le_bytes([npy[8], npy[9]]) as usize;
+        assert_eq!(npy.len(), 10 + hlen + (want * want) as usize * 4);
+    }
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("cameras.json")).unwrap())
+            .unwrap();
+    assert!(meta["renderer"]["adapter"]
+        .as_str()
+        .is_some_and(|s| !s.is_empty()));
+    assert!(
+        (meta["cameras"]["static"]["intrinsics"]["fx"]
+            .as_f64()
+            .unwrap()
+            - 1143.0)
+            .abs()
+            < 0.5
+    );
+}

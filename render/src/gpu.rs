@@ -181,7 +181,9 @@ impl Renderer {
             primitive: wgpu::PrimitiveState {
                 topology: wgpu::PrimitiveTopology::TriangleList,
                 front_face: wgpu::FrontFace::Ccw,
-                cull_mode: None,
+                // Back faces are culled (as pybullet does), so a camera inside its own link's
+                // visual box sees out of it.
+                cull_mode: Some(wgpu::Face::Back),
                 ..Default::default()
             },
             depth_stencil: Some(wgpu::DepthStencilState {
@@ -418,6 +420,31 @@ impl Renderer {
             self.queue.write_buffer(buf, 0, bytemuck::cast_slice(&flat));
         }
 
+        // Cameras of one size share render targets, so each batch holds distinct sizes and is
+        // read back before the next batch draws.
+        let mut frames = Vec::with_capacity(cameras.len());
+        let mut batch: Vec<CameraSpec> = Vec::new();
+        for c in cameras {
+            if batch
+                .iter()
+                .any(|b| (b.width, b.height) == (c.width, c.height))
+            {
+                frames.extend(self.render_batch(&batches, &batch)?);
+                batch.clear();
+            }
+            batch.push(*c);
+        }
+        if !batch.is_empty() {
+            frames.extend(self.render_batch(&batches, &batch)?);
+        }
+        Ok(frames)
+    }
+
+    fn render_batch(
+        &mut self,
+        batches: &[(MeshId, Vec<Instance>)],
+        cameras: &[CameraSpec],
+    ) -> Result<Vec<Frame>, RenderError> {
         let target_ids: Vec<usize> = cameras
             .iter()
             .map(|c| self.targets_for(c.width, c.height))
@@ -496,7 +523,7 @@ impl Renderer {
                     pass.set_vertex_buffer(1, buf.slice(..));
                 }
                 let mut first = 0u32;
-                for (mesh, insts) in &batches {
+                for (mesh, insts) in batches {
                     let m = &self.meshes[mesh.0];
                     pass.set_vertex_buffer(0, m.vertices.slice(..));
                     pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
@@ -530,18 +557,6 @@ impl Renderer {
             }
         }
         self.queue.submit([encoder.finish()]);
-        // Cameras of the same size share targets: read each camera before the next overwrites
-        // them would need separate submissions, so distinct sizes are required for now.
-        let mut seen = Vec::new();
-        for id in &target_ids {
-            if seen.contains(id) {
-                return Err(RenderError::Camera {
-                    index: seen.len(),
-                    message: "two cameras of the same size in one call".into(),
-                });
-            }
-            seen.push(*id);
-        }
         let mut receivers = Vec::new();
         for id in &target_ids {
             let (tx, rx) = mpsc::channel();

@@ -110,6 +110,22 @@ fn same_input_renders_bit_identical_images() {
 }
 
 #[test]
+fn cameras_of_one_size_each_get_their_own_image() {
+    let mut r = Renderer::new().expect("an adapter");
+    let items = [Item {
+        shape: Shape::Box([0.2, 0.2, 0.2]),
+        world_from_item: translation(2.0, 0.0, 0.0),
+        material: plain([0.0, 1.0, 0.0]),
+    }];
+    let lens = Lens::new(20, 20, 40.0, 0.01, 10.0);
+    let near = CameraSpec::look_at(lens, [0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+    let far = CameraSpec::look_at(lens, [-1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+    let frames = r.render(&items, &[near, far]).unwrap();
+    assert!((frames[0].depth[10 * 20 + 10] - 1.9).abs() < 0.005);
+    assert!((frames[1].depth[10 * 20 + 10] - 2.9).abs() < 0.005);
+}
+
+#[test]
 fn bad_cameras_are_refused() {
     let mut r = Renderer::new().expect("an adapter");
     let cams = [CameraSpec::look_at(

@@ -17,4 +17,4 @@ pub use action::{Action, Orientation};
 pub use contacts::{BodyRef, ContactRef, ContactSet};
 pub use error::{Result, SimError};
 pub use scene::Scene;
-pub use world::{Lights, PlacedVisual, Snapshot, World, ROBOT_OBS_LEN};
+pub use world::{Finish, Lights, PlacedVisual, Snapshot, World, ROBOT_OBS_LEN};

@@ -44,6 +44,8 @@ pub struct Visual {
     pub body_from_visual: Pose,
     /// RGBA colour from the URDF material (white if none).
     pub rgba: [f32; 4],
+    /// The URDF material name, if any.
+    pub material: Option<String>,
     /// The URDF link it belongs to.
     pub link: String,
 }
@@ -222,6 +224,11 @@ pub fn insert(
                     geometry,
                     body_from_visual: *body_from_link * origin_pose(&v.origin),
                     rgba,
+                    material: v
+                        .material
+                        .as_ref()
+                        .map(|m| m.name.clone())
+                        .filter(|n| !n.is_empty()),
                     link: link.name.clone(),
                 },
             ));

@@ -79,6 +79,17 @@ pub struct Snapshot {
     pub lights: Lights,
 }
 
+/// How a visual's surface looks beyond its colour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Finish {
+    /// Flat colour.
+    Plain,
+    /// Wood (desk body, shelf, drawer, door).
+    Wood,
+    /// The floor's checker.
+    Checker,
+}
+
 /// A visual placed in the world, for a renderer.
 #[derive(Debug, Clone)]
 pub struct PlacedVisual {
@@ -88,6 +99,8 @@ pub struct PlacedVisual {
     pub world_from_visual: Pose,
     /// RGBA colour.
     pub rgba: [f32; 4],
+    /// Surface finish.
+    pub finish: Finish,
 }
 
 /// The simulated play table.
@@ -324,6 +337,7 @@ impl World {
                     geometry: VisualGeometry::Box(half.map(|h| 2.0 * h)),
                     body_from_visual: Pose::IDENTITY,
                     rgba: [b.color[0], b.color[1], b.color[2], 1.0],
+                    material: None,
                     link: b.name.clone(),
                 },
             ));
@@ -558,7 +572,8 @@ impl World {
         Ok(*self.phys.bodies[body].position() * body_from_link)
     }
 
-    /// Every visual of the world at its current pose, lights coloured by their state.
+    /// Every visual of the world at its current pose, lights coloured by their state, the
+    /// desk's woods in the scene's colours, and the floor (CALVIN's grey and white checker).
     pub fn visuals(&self) -> Vec<PlacedVisual> {
         let d = &self.scene.desk;
         let lights = &d.lights;
@@ -566,7 +581,12 @@ impl World {
             self.desk_child_link(&d.parts.door_joint),
             self.desk_child_link(&d.parts.drawer_joint),
         ];
-        let mut out = Vec::new();
+        let mut out = vec![PlacedVisual {
+            geometry: VisualGeometry::Box([8.0, 8.0, 0.01]),
+            world_from_visual: Pose::from_translation(Vector::new(0.0, 0.0, -0.005)),
+            rgba: [1.0; 4],
+            finish: Finish::Checker,
+        }];
         let all = self
             .robot_urdf
             .visuals
@@ -576,26 +596,21 @@ impl World {
             .chain(self.block_visuals.iter().map(|v| (v, false)));
         for ((body, v), is_desk) in all {
             let mut rgba = v.rgba;
+            let mut finish = Finish::Plain;
             if is_desk {
+                let light = |on: bool, on_rgb: [f32; 3]| if on { on_rgb } else { lights.off };
                 let rgb = if v.link == lights.led_link {
-                    if self.lights.led {
-                        lights.led_on
-                    } else {
-                        lights.off
-                    }
+                    light(self.lights.led, lights.led_on)
                 } else if v.link == lights.bulb_link {
-                    if self.lights.bulb {
-                        lights.bulb_on
-                    } else {
-                        lights.off
-                    }
+                    light(self.lights.bulb, lights.bulb_on)
                 } else if front_links
                     .iter()
                     .any(|l| l.as_deref() == Some(v.link.as_str()))
                 {
+                    finish = Finish::Wood;
                     d.front_color
-                } else if rgba[0] > 0.3 && rgba[0] > rgba[2] + 0.1 {
-                    // Wood-coloured parts (desk body, shelf) take the scene's desk colour.
+                } else if v.material.as_deref() == Some("wood") {
+                    finish = Finish::Wood;
                     d.color
                 } else {
                     [rgba[0], rgba[1], rgba[2]]
@@ -606,6 +621,7 @@ impl World {
                 geometry: v.geometry.clone(),
                 world_from_visual: *self.phys.bodies[*body].position() * v.body_from_visual,
                 rgba,
+                finish,
             });
         }
         out

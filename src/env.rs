@@ -1,0 +1,129 @@
+//! `Env`: the simulated world plus its cameras, rendered off-screen.
+
+use playtable_render::{CameraSpec, Frame, Item, Lens, Material, Pattern, Renderer, Shape};
+use playtable_sim::urdf::VisualGeometry;
+use playtable_sim::{Finish, Scene, World};
+use rapier3d::math::Vector;
+
+/// Errors of the environment.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// The simulation failed (scene, URDF, state).
+    #[error(transparent)]
+    Sim(#[from] playtable_sim::SimError),
+    /// The renderer failed.
+    #[error(transparent)]
+    Render(#[from] playtable_render::RenderError),
+    /// Rendering was asked of an environment built without a renderer.
+    #[error("this environment was built without a renderer")]
+    NoRenderer,
+}
+
+/// A named camera image.
+#[derive(Debug, Clone)]
+pub struct CameraImage {
+    /// Camera name from the scene (`static`, `gripper`).
+    pub name: String,
+    /// Where the camera was.
+    pub spec: CameraSpec,
+    /// RGB and depth.
+    pub frame: Frame,
+}
+
+/// The world and, optionally, a renderer for its cameras.
+pub struct Env {
+    /// The physics world.
+    pub world: World,
+    renderer: Option<Renderer>,
+}
+
+impl Env {
+    /// Builds the world of a scene, and a renderer when `render` is set.
+    pub fn new(scene: &Scene, render: bool) -> Result<Env, EnvError> {
+        let world = World::new(scene)?;
+        let renderer = if render { Some(Renderer::new()?) } else { None };
+        Ok(Env { world, renderer })
+    }
+
+    /// The renderer, if any.
+    pub fn renderer(&self) -> Option<&Renderer> {
+        self.renderer.as_ref()
+    }
+
+    /// The scene's cameras at the current state, static ones first, in name order.
+    pub fn cameras(&self) -> Result<Vec<(String, CameraSpec)>, EnvError> {
+        camera_specs(&self.world)
+    }
+
+    /// Renders every camera of the scene.
+    pub fn render(&mut self) -> Result<Vec<CameraImage>, EnvError> {
+        let cams = camera_specs(&self.world)?;
+        let items = items(&self.world);
+        let renderer = self.renderer.as_mut().ok_or(EnvError::NoRenderer)?;
+        let specs: Vec<CameraSpec> = cams.iter().map(|(_, s)| *s).collect();
+        let frames = renderer.render(&items, &specs)?;
+        Ok(cams
+            .into_iter()
+            .zip(frames)
+            .map(|((name, spec), frame)| CameraImage { name, spec, frame })
+            .collect())
+    }
+}
+
+/// The world's visuals as renderer items.
+pub fn items(world: &World) -> Vec<Item> {
+    world
+        .visuals()
+        .into_iter()
+        .map(|v| {
+            let shape = match v.geometry {
+                VisualGeometry::Box(s) => Shape::Box(s),
+                VisualGeometry::Cylinder { radius, length } => Shape::Cylinder { radius, length },
+                VisualGeometry::Sphere(r) => Shape::Sphere(r),
+                VisualGeometry::Capsule { radius, length } => Shape::Capsule { radius, length },
+            };
+            let pattern = match v.finish {
+                Finish::Plain => Pattern::Plain,
+                Finish::Wood => Pattern::Wood,
+                Finish::Checker => Pattern::Checker,
+            };
+            Item {
+                shape,
+                world_from_item: v.world_from_visual.to_mat4().to_cols_array(),
+                material: Material {
+                    color: v.rgba,
+                    pattern,
+                },
+            }
+        })
+        .collect()
+}
+
+/// The scene's cameras at the world's current state: fixed cameras from their look-at, link
+/// cameras from the link pose (eye at the link origin, looking along its +y, up its -z).
+pub fn camera_specs(world: &World) -> Result<Vec<(String, CameraSpec)>, EnvError> {
+    let mut out = Vec::new();
+    let mut cams: Vec<_> = world.scene.cameras.iter().collect();
+    cams.sort_by_key(|(name, c)| (c.link.is_some(), name.as_str()));
+    for (name, c) in cams {
+        let lens = Lens::new(c.width, c.height, c.fov_deg, c.near, c.far);
+        let spec = match (&c.link, c.eye, c.target, c.up) {
+            (Some(link), _, _, _) => {
+                let pose = world.robot_link_pose(link)?;
+                let forward = pose.rotation * Vector::Y;
+                let up = pose.rotation * -Vector::Z;
+                CameraSpec::looking(
+                    lens,
+                    pose.translation.to_array(),
+                    forward.to_array(),
+                    up.to_array(),
+                )
+            }
+            (None, Some(eye), Some(target), Some(up)) => CameraSpec::look_at(lens, eye, target, up),
+            // Scene validation guarantees one of the two forms.
+            _ => continue,
+        };
+        out.push((name.clone(), spec));
+    }
+    Ok(out)
+}

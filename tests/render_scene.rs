@@ -1,0 +1,232 @@
+//! Rendering scene D: depth against analytic geometry, colours where projection says,
+//! golden images, determinism. Runs on the software adapter where there is no GPU.
+
+// The state vectors keep the spec's digits as published.
+#![allow(clippy::excessive_precision)]
+
+use std::path::PathBuf;
+
+use playtable::env::{camera_specs, CameraImage, Env};
+use playtable::render::CameraSpec;
+use playtable::sim::Scene;
+
+const EVAL_ROBOT_OBS: [f32; 15] = [
+    0.02586889,
+    -0.2313129,
+    0.5712808,
+    3.09045411,
+    -0.02908596,
+    1.50013585,
+    0.07999963,
+    -1.21779124,
+    1.03987629,
+    2.11978254,
+    -2.34205014,
+    -0.87015899,
+    1.64119093,
+    0.55344928,
+    1.0,
+];
+
+/// The first state of CALVIN's published chain list (spec 6.5).
+const FIRST_EVAL_SCENE_OBS: [f32; 24] = [
+    0.28,
+    0.22,
+    0.0,
+    0.088,
+    1.0,
+    1.0,
+    -0.24085166,
+    0.09240447,
+    0.46099001,
+    0.0,
+    0.0,
+    1.88594101,
+    0.22999541,
+    -0.11999514,
+    0.45999001,
+    0.0,
+    0.0,
+    1.48814344,
+    0.07034163,
+    0.09240447,
+    0.46099001,
+    0.0,
+    0.0,
+    1.46839869,
+];
+
+fn env(scene_obs: &[f32]) -> Env {
+    let mut env =
+        Env::new(&Scene::load("D").unwrap(), true).expect("renderer (run scripts/setup.sh)");
+    env.world
+        .reset_from_obs(&EVAL_ROBOT_OBS, scene_obs)
+        .unwrap();
+    env
+}
+
+fn image<'a>(images: &'a [CameraImage], name: &str) -> &'a CameraImage {
+    images.iter().find(|i| i.name == name).unwrap()
+}
+
+type V3 = [f32; 3];
+fn sub(a: V3, b: V3) -> V3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn dot(a: V3, b: V3) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn cross(a: V3, b: V3) -> V3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+fn unit(a: V3) -> V3 {
+    let n = dot(a, a).sqrt();
+    [a[0] / n, a[1] / n, a[2] / n]
+}
+
+/// Where the ray through the centre of pixel (col, row) meets the plane z = `z`, and the depth
+/// along the optical axis there.
+fn ray_hits_plane(c: &CameraSpec, col: usize, row: usize, z: f32) -> (V3, f32) {
+    let k = c.intrinsics();
+    let f = unit(c.forward);
+    let r = unit(cross(f, c.up));
+    let u = cross(r, f);
+    let (x, y) = (
+        (col as f32 + 0.5 - k.cx) / k.fx,
+        -((row as f32 + 0.5 - k.cy) / k.fy),
+    );
+    let dir = [
+        f[0] + x * r[0] + y * u[0],
+        f[1] + x * r[1] + y * u[1],
+        f[2] + x * r[2] + y * u[2],
+    ];
+    let t = (z - c.eye[2]) / dir[2];
+    let hit = [c.eye[0] + t * dir[0], c.eye[1] + t * dir[1], z];
+    (hit, dot(sub(hit, c.eye), f))
+}
+
+#[test]
+fn static_depth_at_the_centre_is_the_table_top() {
+    let mut env = env(&FIRST_EVAL_SCENE_OBS);
+    let images = env.render().unwrap();
+    let im = image(&images, "static");
+    let (hit, want) = ray_hits_plane(&im.spec, 100, 100, 0.44);
+    // The ray lands on the front work area of the desk top.
+    assert!(
+        hit[0].abs() < 0.44 && hit[1] > -0.18 && hit[1] < 0.02,
+        "hit {hit:?}"
+    );
+    let got = im.frame.depth[100 * 200 + 100];
+    assert!(
+        (got - want).abs() < 0.005,
+        "depth {got} vs analytic {want} at {hit:?}"
+    );
+    // CALVIN's static depth ranges over about 3.7 to 6.2 m from the eval start (spec 3.3).
+    let min = im.frame.depth.iter().cloned().fold(f32::MAX, f32::min);
+    assert!(min > 3.0 && min < 4.2, "nearest static depth {min}");
+}
+
+#[test]
+fn gripper_depth_on_a_block_in_front_of_the_camera() {
+    // Find where the gripper camera's centre ray crosses z = 0.48 at the neutral pose and put
+    // the blue block's top face there.
+    let mut e = env(&FIRST_EVAL_SCENE_OBS);
+    let cams = camera_specs(&e.world).unwrap();
+    let grip = cams.iter().find(|(n, _)| n == "gripper").unwrap().1;
+    let (hit, _) = ray_hits_plane(&grip, 42, 42, 0.48);
+    let mut s = FIRST_EVAL_SCENE_OBS;
+    s[12..18].copy_from_slice(&[hit[0], hit[1], 0.46, 0.0, 0.0, 0.0]);
+    e.world.reset_from_obs(&EVAL_ROBOT_OBS, &s).unwrap();
+    let top = e.world.scene_obs()[14] + 0.02;
+    let images = e.render().unwrap();
+    let im = image(&images, "gripper");
+    let (_, want) = ray_hits_plane(&im.spec, 42, 42, top);
+    let got = im.frame.depth[42 * 84 + 42];
+    assert!(
+        (got - want).abs() < 0.005,
+        "gripper depth {got} vs analytic {want}"
+    );
+    let px = &im.frame.rgb[(42 * 84 + 42) * 3..(42 * 84 + 42) * 3 + 3];
+    assert!(
+        px[2] > 80 && px[2] > 2 * px[0].max(px[1]),
+        "blue block seen as {px:?}"
+    );
+}
+
+#[test]
+fn the_red_block_is_red_where_it_projects() {
+    let mut s = FIRST_EVAL_SCENE_OBS;
+    s[6..12].copy_from_slice(&[0.05, -0.12, 0.46, 0.0, 0.0, 1.57]);
+    let mut e = env(&s);
+    let images = e.render().unwrap();
+    let im = image(&images, "static");
+    let o = e.world.scene_obs();
+    let (p, _) = im.spec.project([o[6], o[7], o[8] + 0.02]).unwrap();
+    let (col, row) = (p[0] as usize, p[1] as usize);
+    let px = &im.frame.rgb[(row * 200 + col) * 3..(row * 200 + col) * 3 + 3];
+    assert!(
+        px[0] > 120 && px[1] < 40 && px[2] < 40,
+        "pixel ({col}, {row}) is {px:?}"
+    );
+}
+
+#[test]
+fn rendering_is_deterministic() {
+    let mut e = env(&FIRST_EVAL_SCENE_OBS);
+    let a = e.render().unwrap();
+    let b = e.render().unwrap();
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.frame, y.frame, "camera {}", x.name);
+    }
+}
+
+fn golden_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
+}
+
+/// Compares with committed images as wgpu's own image tests do: a real regression fails, a
+/// rasterizer's last-bit change does not. `PLAYTABLE_BLESS=1` rewrites the golden files.
+#[test]
+fn scene_d_matches_the_golden_images() {
+    let mut e = env(&FIRST_EVAL_SCENE_OBS);
+    let images = e.render().unwrap();
+    let bless = std::env::var("PLAYTABLE_BLESS").is_ok();
+    for im in &images {
+        let path = golden_dir().join(format!("D_{}_rgb.png", im.name));
+        let f = &im.frame;
+        if bless {
+            image::RgbImage::from_raw(f.width, f.height, f.rgb.clone())
+                .unwrap()
+                .save(&path)
+                .unwrap();
+            continue;
+        }
+        let golden = image::open(&path)
+            .unwrap_or_else(|e| {
+                panic!(
+                    "{}: {e}; run with PLAYTABLE_BLESS=1 to create it",
+                    path.display()
+                )
+            })
+            .to_rgb8();
+        assert_eq!((golden.width(), golden.height()), (f.width, f.height));
+        let g = golden.as_raw();
+        let diffs: Vec<u8> = g.iter().zip(&f.rgb).map(|(a, b)| a.abs_diff(*b)).collect();
+        let mean = diffs.iter().map(|d| *d as f64).sum::<f64>() / diffs.len() as f64;
+        let far_off = diffs
+            .chunks(3)
+            .filter(|p| p.iter().any(|d| *d > 24))
+            .count() as f64
+            / (diffs.len() / 3) as f64;
+        assert!(
+            mean < 1.5 && far_off < 0.01,
+            "{}: mean channel difference {mean:.3}, {:.2}% of pixels off by > 24",
+            im.name,
+            far_off * 100.0
+        );
+    }
+}
