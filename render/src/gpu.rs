@@ -231,8 +231,8 @@ impl Renderer {
             lighting: Lighting::default(),
         };
         r.unit_box = r.add_mesh(&MeshData::unit_box());
-        r.unit_cylinder = r.add_mesh(&MeshData::unit_cylinder(32));
-        r.unit_sphere = r.add_mesh(&MeshData::capsule(1.0, 0.0, 16, 32));
+        r.unit_cylinder = r.add_mesh(&MeshData::unit_cylinder(20));
+        r.unit_sphere = r.add_mesh(&MeshData::capsule(1.0, 0.0, 10, 20));
         Ok(r)
     }
 
@@ -281,7 +281,7 @@ impl Renderer {
                 let id = match self.capsules.get(&key) {
                     Some(id) => *id,
                     None => {
-                        let id = self.add_mesh(&MeshData::capsule(radius, length, 16, 32));
+                        let id = self.add_mesh(&MeshData::capsule(radius, length, 10, 20));
                         self.capsules.insert(key, id);
                         id
                     }
