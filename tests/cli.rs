@@ -266,3 +266,21 @@ fn doctor_and_render_work_on_this_machine() {
             < 0.5
     );
 }
+
+#[test]
+fn doctor_without_an_adapter_names_the_packages_and_fails() {
+    // Forcing a backend this Linux build does not have leaves wgpu with no adapter at all.
+    let o = Command::new(env!("CARGO_BIN_EXE_playtable"))
+        .arg("doctor")
+        .env("WGPU_BACKEND", "metal")
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("no graphics adapter found")
+            && e.contains("mesa-vulkan-drivers")
+            && e.contains("libgl1-mesa-dri"),
+        "{e}"
+    );
+}
