@@ -10,6 +10,7 @@ pub mod layout;
 pub mod math;
 pub mod robot;
 pub mod scene;
+pub mod tasks;
 pub mod urdf;
 pub mod world;
 
@@ -17,4 +18,5 @@ pub use action::{Action, Orientation};
 pub use contacts::{BodyRef, ContactRef, ContactSet};
 pub use error::{Result, SimError};
 pub use scene::Scene;
-pub use world::{Finish, Lights, PlacedVisual, Snapshot, World, ROBOT_OBS_LEN};
+pub use tasks::{Check, Task, TaskTable};
+pub use world::{BlockSnapshot, Finish, Lights, PlacedVisual, Snapshot, World, ROBOT_OBS_LEN};

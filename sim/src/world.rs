@@ -46,7 +46,8 @@ pub struct Lights {
     pub led: bool,
     /// Bulb on (yellow).
     pub bulb: bool,
-    button_was_pressed: bool,
+    /// Whether the button was past its midpoint after the last control step.
+    pub button_was_pressed: bool,
 }
 
 /// State of one block in a snapshot.
