@@ -3,6 +3,7 @@
 
 pub mod action;
 pub mod bundled;
+pub mod chains;
 pub mod contacts;
 mod error;
 mod joints;

@@ -32,6 +32,9 @@ pub struct Scene {
     /// Cameras by name (`static`, `gripper`).
     #[serde(default)]
     pub cameras: BTreeMap<String, CameraConfig>,
+    /// Reset positions of the evaluation protocol (spec 6.5).
+    #[serde(default)]
+    pub eval: Option<EvalConfig>,
     /// Where the scene came from; relative asset paths resolve against it.
     #[serde(skip)]
     pub source: SceneSource,
@@ -301,6 +304,26 @@ pub struct SurfaceConfig {
     pub min: [f32; 3],
     /// Maximum corner.
     pub max: [f32; 3],
+}
+
+/// Where the evaluation protocol puts things at the start of a chain (spec 6.5).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalConfig {
+    /// TCP position of the reset vector (informational, as in CALVIN).
+    pub tcp_position: [f32; 3],
+    /// TCP Euler angles of the reset vector (informational).
+    pub tcp_euler: [f32; 3],
+    /// Gripper opening width.
+    pub gripper_width: f32,
+    /// Arm joints.
+    pub joints: [f32; 7],
+    /// Block centre in the left compartment.
+    pub slider_left: [f32; 3],
+    /// Block centre in the right compartment.
+    pub slider_right: [f32; 3],
+    /// The two desk-top slots, shuffled per state.
+    pub table: [[f32; 3]; 2],
 }
 
 /// A camera.

@@ -1,0 +1,455 @@
+//! Symbolic states, task preconditions and effects, and seeded chain generation (spec 6.1),
+//! plus the reset vectors of a symbolic state (spec 6.5).
+
+use std::fmt;
+
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::tasks::{Check, LightName, Part, Task, TaskTable};
+use crate::world::World;
+
+/// Where a block is, symbolically.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Place {
+    /// On the desk top.
+    Table,
+    /// In the right shelf compartment.
+    SliderRight,
+    /// In the left shelf compartment.
+    SliderLeft,
+    /// In the gripper.
+    Grasped,
+    /// On top of another block.
+    StackedTop,
+    /// Under another block.
+    StackedBottom,
+    /// In the drawer.
+    Drawer,
+}
+
+/// Where the sliding door is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Slider {
+    /// Door on the right (joint 0): the left compartment is open.
+    Right,
+    /// Door on the left (joint max): the right compartment is open.
+    Left,
+}
+
+/// Drawer state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Drawer {
+    /// Closed.
+    Closed,
+    /// Open.
+    Open,
+}
+
+/// CALVIN's symbolic state, serialized with CALVIN's keys (the published chain format).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SymState {
+    /// LED on.
+    pub led: u8,
+    /// Bulb on.
+    pub lightbulb: u8,
+    /// Door position.
+    pub slider: Slider,
+    /// Drawer state.
+    pub drawer: Drawer,
+    /// Red block.
+    pub red_block: Place,
+    /// Blue block.
+    pub blue_block: Place,
+    /// Pink block.
+    pub pink_block: Place,
+    /// A block is held.
+    pub grasped: u8,
+}
+
+const COLORS: [&str; 3] = ["red", "blue", "pink"];
+
+impl SymState {
+    fn blocks(&self) -> [Place; 3] {
+        [self.red_block, self.blue_block, self.pink_block]
+    }
+    fn set_block(&mut self, i: usize, p: Place) {
+        match i {
+            0 => self.red_block = p,
+            1 => self.blue_block = p,
+            _ => self.pink_block = p,
+        }
+    }
+    fn index(color: &str) -> Option<usize> {
+        COLORS.iter().position(|c| *c == color)
+    }
+
+    /// The open compartment: the door on the right exposes the left one.
+    fn open_compartment(&self) -> Place {
+        match self.slider {
+            Slider::Right => Place::SliderLeft,
+            Slider::Left => Place::SliderRight,
+        }
+    }
+
+    /// The states a task can lead to from here, one per applicable branch.
+    pub fn branches(&self, task: &Task) -> Vec<SymState> {
+        let mut out = Vec::new();
+        let free = self.grasped == 0;
+        let blocks = self.blocks();
+        match &task.check {
+            Check::Rotate { block, .. } | Check::Push { block, .. } => {
+                if let Some(i) = SymState::index(block) {
+                    if blocks[i] == Place::Table && free {
+                        out.push(*self);
+                    }
+                }
+            }
+            Check::MovePart {
+                part: Part::Door,
+                delta,
+            } => {
+                let (from, to) = if *delta > 0.0 {
+                    (Slider::Right, Slider::Left)
+                } else {
+                    (Slider::Left, Slider::Right)
+                };
+                if self.slider == from {
+                    out.push(SymState {
+                        slider: to,
+                        ..*self
+                    });
+                }
+            }
+            Check::MovePart {
+                part: Part::Drawer,
+                delta,
+            } => {
+                let (from, to) = if *delta > 0.0 {
+                    (Drawer::Closed, Drawer::Open)
+                } else {
+                    (Drawer::Open, Drawer::Closed)
+                };
+                if self.drawer == from {
+                    out.push(SymState {
+                        drawer: to,
+                        ..*self
+                    });
+                }
+            }
+            Check::Lift { block, surface, .. } => {
+                if let Some(i) = SymState::index(block) {
+                    let ok = free
+                        && match surface.as_str() {
+                            "base_link" => blocks[i] == Place::Table,
+                            "plank_link" => blocks[i] == self.open_compartment(),
+                            "drawer_link" => {
+                                blocks[i] == Place::Drawer && self.drawer == Drawer::Open
+                            }
+                            _ => false,
+                        };
+                    if ok {
+                        let mut s = *self;
+                        s.set_block(i, Place::Grasped);
+                        s.grasped = 1;
+                        out.push(s);
+                    }
+                }
+            }
+            Check::Place { surface } => {
+                for i in 0..3 {
+                    if blocks[i] != Place::Grasped {
+                        continue;
+                    }
+                    let dest = match surface.as_str() {
+                        "plank_link" => Some(self.open_compartment()),
+                        "drawer_link" if self.drawer == Drawer::Open => Some(Place::Drawer),
+                        _ => None,
+                    };
+                    if let Some(d) = dest {
+                        let mut s = *self;
+                        s.set_block(i, d);
+                        s.grasped = 0;
+                        out.push(s);
+                    }
+                }
+            }
+            Check::Stack { .. } => {
+                for x in 0..3 {
+                    for y in 0..3 {
+                        if x != y && blocks[x] == Place::Grasped && blocks[y] == Place::Table {
+                            let mut s = *self;
+                            s.set_block(x, Place::StackedTop);
+                            s.set_block(y, Place::StackedBottom);
+                            s.grasped = 0;
+                            out.push(s);
+                        }
+                    }
+                }
+            }
+            Check::Unstack { .. } => {
+                for x in 0..3 {
+                    for y in 0..3 {
+                        if x != y
+                            && free
+                            && blocks[x] == Place::StackedTop
+                            && blocks[y] == Place::StackedBottom
+                        {
+                            let mut s = *self;
+                            s.set_block(x, Place::Table);
+                            s.set_block(y, Place::Table);
+                            out.push(s);
+                        }
+                    }
+                }
+            }
+            Check::PushIntoDrawer => {
+                for x in 0..3 {
+                    let others_in_slider = (0..3)
+                        .filter(|&o| o != x)
+                        .all(|o| matches!(blocks[o], Place::SliderLeft | Place::SliderRight));
+                    if blocks[x] == Place::Table
+                        && others_in_slider
+                        && self.drawer == Drawer::Open
+                        && free
+                    {
+                        let mut s = *self;
+                        s.set_block(x, Place::Drawer);
+                        out.push(s);
+                    }
+                }
+            }
+            Check::Toggle { light, from, to } => {
+                let current = match light {
+                    LightName::Led => self.led,
+                    LightName::Bulb => self.lightbulb,
+                };
+                if free && current == *from as u8 {
+                    let mut s = *self;
+                    match light {
+                        LightName::Led => s.led = *to as u8,
+                        LightName::Bulb => s.lightbulb = *to as u8,
+                    }
+                    out.push(s);
+                }
+            }
+        }
+        out
+    }
+
+    /// CALVIN's 192 initial states in product order: 1 or 2 blocks on the table, no
+    /// compartment holding two blocks, nothing grasped.
+    pub fn initial_states() -> Vec<SymState> {
+        let places = [Place::Table, Place::SliderRight, Place::SliderLeft];
+        let mut out = Vec::new();
+        for led in [0, 1] {
+            for lightbulb in [0, 1] {
+                for slider in [Slider::Right, Slider::Left] {
+                    for drawer in [Drawer::Closed, Drawer::Open] {
+                        for red_block in places {
+                            for blue_block in places {
+                                for pink_block in places {
+                                    let b = [red_block, blue_block, pink_block];
+                                    let on_table = b.iter().filter(|p| **p == Place::Table).count();
+                                    let left =
+                                        b.iter().filter(|p| **p == Place::SliderLeft).count();
+                                    let right =
+                                        b.iter().filter(|p| **p == Place::SliderRight).count();
+                                    if (1..=2).contains(&on_table) && left <= 1 && right <= 1 {
+                                        out.push(SymState {
+                                            led,
+                                            lightbulb,
+                                            slider,
+                                            drawer,
+                                            red_block,
+                                            blue_block,
+                                            pink_block,
+                                            grasped: 0,
+                                        });
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+impl fmt::Display for SymState {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{}",
+            serde_json::to_string(self).map_err(|_| fmt::Error)?
+        )
+    }
+}
+
+/// One evaluation chain: an initial state and five tasks.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Chain {
+    /// Initial symbolic state.
+    pub state: SymState,
+    /// Task names in order.
+    pub tasks: Vec<String>,
+}
+
+/// Whether `tasks` can be done in order from `state`: exactly one applicable branch each, and
+/// all categories distinct.
+pub fn valid_chain(table: &TaskTable, state: &SymState, tasks: &[&Task]) -> bool {
+    let mut cats: Vec<u32> = tasks.iter().map(|t| t.category).collect();
+    cats.sort_unstable();
+    cats.dedup();
+    if cats.len() != tasks.len() {
+        return false;
+    }
+    let _ = table;
+    let mut s = *state;
+    for t in tasks {
+        let b = s.branches(t);
+        if b.len() != 1 {
+            return false;
+        }
+        s = b[0];
+    }
+    true
+}
+
+fn mix(seed: u64, i: u64) -> u64 {
+    // splitmix64 of the pair, so nearby seeds give unrelated streams.
+    let mut z = seed ^ i.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// The chain list for `seed`: chains spread over the 192 initial states as CALVIN does for its
+/// 1000 (the first states get one more), five distinct-category tasks each, shuffled. A list of
+/// fewer than 1000 chains is the head of the 1000-chain list, so `--chains 50` is a prefix of the
+/// default run.
+pub fn generate(table: &TaskTable, n: usize, seed: u64) -> Vec<Chain> {
+    let states = SymState::initial_states();
+    let total = n.max(1000);
+    let (base, extra) = (total / states.len(), total % states.len());
+    let mut chains = Vec::with_capacity(total);
+    for (i, state) in states.iter().enumerate() {
+        let count = base + usize::from(i < extra);
+        let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, i as u64));
+        let mut got = 0;
+        while got < count {
+            let picked: Vec<&Task> = table.tasks.choose_multiple(&mut rng, 5).collect();
+            if valid_chain(table, state, &picked) {
+                chains.push(Chain {
+                    state: *state,
+                    tasks: picked.iter().map(|t| t.name.clone()).collect(),
+                });
+                got += 1;
+            }
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, u64::MAX));
+    chains.shuffle(&mut rng);
+    chains.truncate(n);
+    chains
+}
+
+/// Block positions of the symbolic places at reset (spec 6.5), from the scene.
+fn fnv1a(text: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// The reset vectors of a symbolic state (spec 6.5): CALVIN's eval robot vector, parts at their
+/// ends, lights as stated, blocks at the scene's eval positions with a seeded yaw in
+/// [π/2 − π/8, π/2 + π/8]. The yaw comes from playtable's generator seeded by the state, not
+/// from numpy's, so it differs from CALVIN's list (a documented deviation).
+pub fn reset_vectors(world: &World, state: &SymState) -> Result<([f32; 15], Vec<f32>), String> {
+    let scene = &world.scene;
+    let e = scene
+        .eval
+        .as_ref()
+        .ok_or_else(|| format!("scene `{}` has no [eval] section", scene.name))?;
+    let [door, drawer, _, switch] = world.part_ranges();
+    let mut robot = [0.0f32; 15];
+    robot[0..3].copy_from_slice(&e.tcp_position);
+    robot[3..6].copy_from_slice(&e.tcp_euler);
+    robot[6] = e.gripper_width;
+    robot[7..14].copy_from_slice(&e.joints);
+    robot[14] = 1.0;
+    let mut s = vec![0.0f32; 24];
+    // Parts at the ends of their ranges, as CALVIN's 0.28 / 0.22 / 0.088 in scene D.
+    s[0] = if state.slider == Slider::Left {
+        door[1]
+    } else {
+        door[0]
+    };
+    s[1] = if state.drawer == Drawer::Open {
+        drawer[1]
+    } else {
+        drawer[0]
+    };
+    s[3] = if state.lightbulb == 1 {
+        switch[1]
+    } else {
+        switch[0]
+    };
+    s[4] = state.lightbulb as f32;
+    s[5] = state.led as f32;
+    let mut rng = ChaCha8Rng::seed_from_u64(fnv1a(&state.to_string()));
+    let mut slots = [e.table[0], e.table[1]];
+    slots.shuffle(&mut rng);
+    let b = state.blocks();
+    for (i, place) in b.iter().enumerate() {
+        let pos = match place {
+            Place::SliderLeft => e.slider_left,
+            Place::SliderRight => e.slider_right,
+            Place::Table => {
+                // Red takes T0; blue T1 if red is on the table too, else T0; pink T1.
+                let red_on = b[0] == Place::Table;
+                match i {
+                    0 => slots[0],
+                    1 if red_on => slots[1],
+                    1 => slots[0],
+                    _ => slots[1],
+                }
+            }
+            other => return Err(format!("a chain cannot start with a block {other:?}")),
+        };
+        let yaw = rng.gen_range(
+            std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_8
+                ..=std::f32::consts::FRAC_PI_2 + std::f32::consts::FRAC_PI_8,
+        );
+        s[6 + 6 * i..9 + 6 * i].copy_from_slice(&pos);
+        s[11 + 6 * i] = yaw;
+    }
+    Ok((robot, s))
+}
+
+/// Reads a chain list in CALVIN's published format: `[[state, [task x5]], ...]`.
+pub fn parse_sequences(text: &str, table: &TaskTable) -> Result<Vec<Chain>, String> {
+    let raw: Vec<(SymState, Vec<String>)> = serde_json::from_str(text)
+        .map_err(|e| format!("expected CALVIN's [[{{state}}, [tasks]], ...] format: {e}"))?;
+    let mut out = Vec::with_capacity(raw.len());
+    for (i, (state, tasks)) in raw.into_iter().enumerate() {
+        for t in &tasks {
+            if table.get(t).is_none() {
+                return Err(format!("chain {i}: unknown task `{t}`"));
+            }
+        }
+        out.push(Chain { state, tasks });
+    }
+    Ok(out)
+}

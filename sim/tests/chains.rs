@@ -1,0 +1,155 @@
+//! Chain generation (spec 6.1) and reset vectors (spec 6.5).
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use playtable_sim::chains::{self, Drawer, Place, Slider, SymState};
+use playtable_sim::{Scene, TaskTable, World};
+
+#[test]
+fn there_are_192_initial_states() {
+    let s = SymState::initial_states();
+    assert_eq!(s.len(), 192);
+    let distinct: BTreeSet<String> = s.iter().map(|x| x.to_string()).collect();
+    assert_eq!(distinct.len(), 192);
+}
+
+#[test]
+fn the_default_list_is_valid_seeded_and_covers_every_task() {
+    let table = TaskTable::bundled();
+    let a = chains::generate(&table, 1000, 0);
+    assert_eq!(a.len(), 1000);
+    assert_eq!(a, chains::generate(&table, 1000, 0), "same seed, same list");
+    assert_ne!(
+        a,
+        chains::generate(&table, 1000, 1),
+        "another seed, another list"
+    );
+    let states: BTreeSet<String> = a.iter().map(|c| c.state.to_string()).collect();
+    assert_eq!(states.len(), 192);
+    let mut count: BTreeMap<&str, usize> = BTreeMap::new();
+    for c in &a {
+        let tasks: Vec<_> = c.tasks.iter().map(|t| table.get(t).unwrap()).collect();
+        assert!(
+            chains::valid_chain(&table, &c.state, &tasks),
+            "invalid chain {c:?}"
+        );
+        for t in &c.tasks {
+            *count.entry(t).or_default() += 1;
+        }
+    }
+    assert_eq!(count.len(), 34, "tasks seen: {count:?}");
+    let unique: BTreeSet<String> = a
+        .iter()
+        .map(|c| format!("{} {:?}", c.state, c.tasks))
+        .collect();
+    assert_eq!(unique.len(), 1000, "no duplicate chains");
+    // A short list is the head of the default one.
+    assert_eq!(chains::generate(&table, 50, 0), a[..50].to_vec());
+}
+
+#[test]
+fn preconditions_and_effects() {
+    let table = TaskTable::bundled();
+    let s = SymState {
+        led: 0,
+        lightbulb: 1,
+        slider: Slider::Right,
+        drawer: Drawer::Closed,
+        red_block: Place::Table,
+        blue_block: Place::SliderLeft,
+        pink_block: Place::SliderRight,
+        grasped: 0,
+    };
+    let t = |n: &str| table.get(n).unwrap();
+    assert_eq!(
+        s.branches(t("lift_blue_block_slider")).len(),
+        1,
+        "door right exposes the left compartment"
+    );
+    assert!(
+        s.branches(t("lift_pink_block_slider")).is_empty(),
+        "the right compartment is covered"
+    );
+    assert!(s.branches(t("turn_on_lightbulb")).is_empty());
+    assert_eq!(s.branches(t("turn_off_lightbulb"))[0].lightbulb, 0);
+    assert!(
+        s.branches(t("push_into_drawer")).is_empty(),
+        "drawer closed"
+    );
+    let lifted = s.branches(t("lift_red_block_table"))[0];
+    assert_eq!((lifted.red_block, lifted.grasped), (Place::Grasped, 1));
+    assert!(
+        lifted.branches(t("turn_on_led")).is_empty(),
+        "lights need a free gripper"
+    );
+    let placed = lifted.branches(t("place_in_slider"))[0];
+    assert_eq!((placed.red_block, placed.grasped), (Place::SliderLeft, 0));
+    // Chains need distinct categories: open then close the drawer is not a chain.
+    let bad: Vec<_> = [
+        "open_drawer",
+        "close_drawer",
+        "turn_on_led",
+        "rotate_red_block_left",
+        "move_slider_left",
+    ]
+    .iter()
+    .map(|n| t(n))
+    .collect();
+    assert!(!chains::valid_chain(&table, &s, &bad));
+}
+
+#[test]
+fn reset_vectors_follow_the_state() {
+    let world = World::new(&Scene::load("D").unwrap()).unwrap();
+    let s = SymState {
+        led: 1,
+        lightbulb: 1,
+        slider: Slider::Left,
+        drawer: Drawer::Open,
+        red_block: Place::SliderLeft,
+        blue_block: Place::Table,
+        pink_block: Place::SliderRight,
+        grasped: 0,
+    };
+    let (r, o) = chains::reset_vectors(&world, &s).unwrap();
+    assert!((r[7] + 1.21779124).abs() < 1e-6 && r[14] == 1.0);
+    assert!(
+        (o[0] - 0.28).abs() < 1e-6 && (o[1] - 0.22).abs() < 1e-6 && (o[3] - 0.088).abs() < 1e-6
+    );
+    assert_eq!((o[4], o[5]), (1.0, 1.0));
+    assert!(
+        (o[6] + 0.240851662).abs() < 1e-6,
+        "red in slider_left: {:?}",
+        &o[6..9]
+    );
+    assert!((o[18] - 0.070341633).abs() < 1e-6, "pink in slider_right");
+    assert!(
+        (o[12] - 0.05).abs() < 1e-6 || (o[12] - 0.229995412).abs() < 1e-6,
+        "blue on a table slot: {:?}",
+        &o[12..15]
+    );
+    for k in [11, 17, 23] {
+        assert!(o[k] >= 1.1780 && o[k] <= 1.9636, "yaw {}", o[k]);
+    }
+    assert_eq!(
+        chains::reset_vectors(&world, &s).unwrap().1,
+        o,
+        "seeded by the state"
+    );
+}
+
+#[test]
+fn reads_calvins_published_format() {
+    let table = TaskTable::bundled();
+    let text = r#"[[{"led": 1, "lightbulb": 1, "slider": "left", "drawer": "open", "red_block": "slider_left",
+        "blue_block": "table", "pink_block": "slider_right", "grasped": 0}, ["rotate_blue_block_right",
+        "move_slider_right", "lift_red_block_slider", "place_in_slider", "turn_off_lightbulb"]]]"#;
+    let c = chains::parse_sequences(text, &table).unwrap();
+    assert_eq!(c.len(), 1);
+    assert_eq!(c[0].tasks[2], "lift_red_block_slider");
+    assert_eq!(c[0].state.slider, Slider::Left);
+    let e = chains::parse_sequences(r#"[[{"led": 1, "lightbulb": 1, "slider": "left", "drawer": "open", "red_block": "slider_left",
+        "blue_block": "table", "pink_block": "slider_right", "grasped": 0}, ["fly"]]]"#, &table).unwrap_err();
+    assert!(e.contains("chain 0: unknown task `fly`"), "{e}");
+    assert!(chains::parse_sequences("{}", &table).is_err());
+}
