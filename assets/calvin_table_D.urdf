@@ -44,6 +44,12 @@
     <visual><origin xyz="0 0 0.012" rpy="0 0 0"/><geometry><cylinder radius="0.032" length="0.024"/></geometry><material name="black"/></visual>
     <collision><origin xyz="0 0 0.012" rpy="0 0 0"/><geometry><cylinder radius="0.032" length="0.024"/></geometry></collision>
   </link>
+  <link name="button_top">
+  </link>
+  <joint name="button_top_frame" type="fixed">
+    <parent link="button_link"/><child link="button_top"/>
+    <origin xyz="0 0 0.024" rpy="0 0 0"/>
+  </joint>
   <joint name="base__button" type="prismatic">
     <parent link="base_link"/><child link="button_link"/>
     <origin xyz="-0.12 -0.12 0.46" rpy="0 0 0"/>
@@ -57,6 +63,12 @@
     <visual><origin xyz="-0.045 -0.02 0.045" rpy="0 0 0"/><geometry><box size="0.03 0.03 0.05"/></geometry><material name="gray"/></visual>
     <collision><origin xyz="-0.045 -0.02 0.045" rpy="0 0 0"/><geometry><box size="0.03 0.03 0.05"/></geometry></collision>
   </link>
+  <link name="switch_knob">
+  </link>
+  <joint name="switch_knob_frame" type="fixed">
+    <parent link="switch_link"/><child link="switch_knob"/>
+    <origin xyz="-0.045 -0.02 0.045" rpy="0 0 0"/>
+  </joint>
   <joint name="base__switch" type="prismatic">
     <parent link="base_link"/><child link="switch_link"/>
     <origin xyz="0.3 0.061 0.495" rpy="0 0 0"/>
@@ -70,6 +82,12 @@
     <visual><origin xyz="0.145 -0.0553109 -0.0125" rpy="1.0472 0 0"/><geometry><box size="0.04 0.025 0.07"/></geometry><material name="front"/></visual>
     <collision><origin xyz="0.145 -0.0553109 -0.0125" rpy="1.0472 0 0"/><geometry><box size="0.04 0.025 0.07"/></geometry></collision>
   </link>
+  <link name="door_handle">
+  </link>
+  <joint name="door_handle_frame" type="fixed">
+    <parent link="slide_link"/><child link="door_handle"/>
+    <origin xyz="0.145 -0.0553109 -0.0125" rpy="0 0 0"/>
+  </joint>
   <joint name="base__slide" type="prismatic">
     <parent link="base_link"/><child link="slide_link"/>
     <origin xyz="-0.1 0.075 0.535" rpy="0 0 0"/>
@@ -95,6 +113,18 @@
     <visual><origin xyz="0.0525 -0.21 0.04" rpy="0 0 0"/><geometry><box size="0.015 0.06 0.016"/></geometry><material name="front"/></visual>
     <collision><origin xyz="0.0525 -0.21 0.04" rpy="0 0 0"/><geometry><box size="0.015 0.06 0.016"/></geometry></collision>
   </link>
+  <link name="drawer_handle">
+  </link>
+  <joint name="drawer_handle_frame" type="fixed">
+    <parent link="drawer_link"/><child link="drawer_handle"/>
+    <origin xyz="0 -0.25 0.04" rpy="0 0 0"/>
+  </joint>
+  <link name="drawer_inside">
+  </link>
+  <joint name="drawer_inside_frame" type="fixed">
+    <parent link="drawer_link"/><child link="drawer_inside"/>
+    <origin xyz="0 -0.0575 0.021" rpy="0 0 0"/>
+  </joint>
   <joint name="base__drawer" type="prismatic">
     <parent link="base_link"/><child link="drawer_link"/>
     <origin xyz="0.18 0 0.32" rpy="0 0 0"/>

@@ -10,6 +10,8 @@ pub use playtable_render as render;
 pub use playtable_sim as sim;
 
 pub mod env;
+pub mod eval;
 pub mod files;
 pub mod images;
 pub mod rollout;
+pub mod run;

@@ -63,6 +63,36 @@ enum Command {
         #[arg(long)]
         render: bool,
     },
+    /// Score a policy on CALVIN's long-horizon protocol.
+    Eval {
+        /// Bundled scene name or path.
+        #[arg(long, default_value = "D")]
+        scene: String,
+        /// Built-in policy: scripted, noop, random.
+        #[arg(long, default_value = "scripted")]
+        policy: String,
+        /// Number of chains.
+        #[arg(long, default_value_t = 1000)]
+        chains: usize,
+        /// Seed of the chain list (and of seeded policies).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// A chain list in CALVIN's published format instead of a generated one.
+        #[arg(long)]
+        sequences: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Run only shard I of N: chains whose index % N == I.
+        #[arg(long, value_parser = parse_shard)]
+        shard: Option<(usize, usize)>,
+        /// Render the cameras: when the policy needs images, always, or never.
+        #[arg(long, value_enum, default_value = "auto")]
+        render: playtable::run::RenderMode,
+        /// Output folder: chains.jsonl, results.json, run.json.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Which graphics adapter renders, and whether rendering both cameras works.
     Doctor {
         /// Bundled scene name or path to render as the check.
@@ -122,6 +152,39 @@ fn run(cli: Cli) -> Result<()> {
             render,
         } => bench(&scene, steps, render),
         Command::Doctor { scene } => doctor(&scene),
+        Command::Eval {
+            scene,
+            policy,
+            chains,
+            seed,
+            sequences,
+            jobs,
+            shard,
+            render,
+            out,
+        } => {
+            let scene = Scene::load(&scene).with_context(|| format!("loading scene `{scene}`"))?;
+            let jobs = jobs.unwrap_or_else(|| {
+                std::thread::available_parallelism()
+                    .map(|n| n.get())
+                    .unwrap_or(1)
+            });
+            let opts = playtable::run::EvalOptions {
+                scene,
+                policy,
+                chains,
+                seed,
+                sequences,
+                jobs,
+                shard,
+                render,
+                out,
+                progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+            };
+            let report = playtable::run::eval(&opts)?;
+            playtable::run::print_table(&report);
+            Ok(())
+        }
         Command::Render {
             scene,
             reset,
@@ -228,6 +291,20 @@ fn rollout(
             playtable::rollout::run(&mut world, &actions, &mut lock)
         }
     }
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("expected I/N, got `{s}`"))?;
+    let (i, n): (usize, usize) = (
+        i.parse().map_err(|_| format!("bad shard index `{i}`"))?,
+        n.parse().map_err(|_| format!("bad shard count `{n}`"))?,
+    );
+    if n == 0 || i >= n {
+        return Err(format!("expected 0 <= I < N, got {i}/{n}"));
+    }
+    Ok((i, n))
 }
 
 fn reset_world(world: &mut World, reset: Option<&Path>, seed: u64) -> Result<()> {

@@ -196,12 +196,17 @@ def desk(name, p):
 
     # Button: cylinder r 0.032, h 0.024, origin at its bottom centre, presses down 0.02.
     s += link("button_link", shapes([("cylinder", (0.032, 0.024), (0, 0, 0.012), (0, 0, 0))], "black"), 0.1538)
+    s += link("button_top")
+    s += joint("button_top_frame", "fixed", "button_link", "button_top", (0, 0, 0.024))
     s += joint("base__button", "prismatic", "base_link", "button_link", (bx, by, 0.46), (0, 0, 0), (0, 0, -1), (0, 0.02, 4, 1))
 
     # Switch: a lever sliding up-and-back along the incline (world direction (0, 0.5, 0.866)).
     sw = [("box", (0.12, 0.03, 0.025), (0, 0, 0.0125), (pi / 3, 0, 0)),
           ("box", (0.03, 0.03, 0.05), (-0.045, -0.02, 0.045), (0, 0, 0))]  # upright knob, on the end nearer the robot
     s += link("switch_link", shapes(sw, "gray"), 0.2388)
+    # Frame-only links (no geometry) naming the points a hand grasps or presses.
+    s += link("switch_knob")
+    s += joint("switch_knob_frame", "fixed", "switch_link", "switch_knob", (-0.045, -0.02, 0.045))
     s += joint("base__switch", "prismatic", "base_link", "switch_link", (sx, 0.061, 0.495), (0, 0, 0), (0, 0.5, 0.8660254), (0, 0.088, 4, 1))
 
     # Sliding door: a 0.28 x 0.24 x 0.022 plate leaning back at 60 deg plus a handle bar.
@@ -212,6 +217,8 @@ def desk(name, p):
     door = [("box", (0.28, 0.24, 0.022), plate_c, (pi / 3, 0, 0)),
             ("box", (0.04, 0.025, 0.07), handle_c, (pi / 3, 0, 0))]
     s += link("slide_link", shapes(door, "front"), 1.5435, com=plate_c)
+    s += link("door_handle")
+    s += joint("door_handle_frame", "fixed", "slide_link", "door_handle", handle_c)
     s += joint("base__slide", "prismatic", "base_link", "slide_link", (p["door"], 0.075, 0.535), (0, 0, 0), (-1, 0, 0),
                (0, p["door_max"], 4, 1))
 
@@ -227,6 +234,10 @@ def desk(name, p):
           aabox((-0.06, -0.24, 0.032), (-0.045, y0, 0.048)),
           aabox((0.045, -0.24, 0.032), (0.06, y0, 0.048))]
     s += link("drawer_link", shapes(dr, "front"), 4.2313, com=(0, -0.06, 0.03))
+    s += link("drawer_handle")
+    s += joint("drawer_handle_frame", "fixed", "drawer_link", "drawer_handle", (0, -0.25, 0.04))
+    s += link("drawer_inside")
+    s += joint("drawer_inside_frame", "fixed", "drawer_link", "drawer_inside", (0, -0.0575, 0.021))
     s += joint("base__drawer", "prismatic", "base_link", "drawer_link", (dx, 0, 0.32), (0, 0, 0), (0, -1, 0), (0, 0.22, 4, 1))
 
     # Lights (fixed links; their colour is switched by the button/switch logic).

@@ -1,25 +1,56 @@
 //! playtable's policy interface and built-in policies.
 //!
 //! A policy maps CALVIN's `reset()` / `step(obs, instruction)` onto Rust: it receives the
-//! observation vectors and the instruction and returns one of the four action forms.
+//! observation (state vectors, camera images when it asked for them, and read-only access to
+//! the simulator for privileged policies) and the instruction, and returns one of the four
+//! action forms.
 
-use playtable_sim::Action;
+mod expert;
+
+use playtable_sim::{Action, World};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+pub use expert::Scripted;
+
+/// One camera image.
+#[derive(Debug, Clone, Copy)]
+pub struct CameraObs<'a> {
+    /// Camera name (`static`, `gripper`).
+    pub name: &'a str,
+    /// Width (px).
+    pub width: u32,
+    /// Height (px).
+    pub height: u32,
+    /// RGB, H x W x 3, top row first.
+    pub rgb: &'a [u8],
+    /// Depth (m along the optical axis), H x W.
+    pub depth: &'a [f32],
+}
 
 /// What a policy sees at one control step.
-#[derive(Debug, Clone)]
-pub struct Observation {
+#[derive(Clone, Copy)]
+pub struct Observation<'a> {
     /// CALVIN's 15-number robot state.
-    pub robot_obs: [f32; 15],
-    /// CALVIN's 24-number scene state (6 + 6 per block).
-    pub scene_obs: Vec<f32>,
+    pub robot_obs: &'a [f32; 15],
+    /// CALVIN's scene state (6 + 6 per block).
+    pub scene_obs: &'a [f32],
+    /// Camera images; empty unless the policy needs images.
+    pub cameras: &'a [CameraObs<'a>],
+    /// The simulator, read-only: for privileged (scripted) policies.
+    pub world: &'a World,
 }
 
 /// A policy, as CALVIN's evaluation calls it.
 pub trait Policy: Send {
+    /// Whether the policy looks at camera images (when not, the cameras are not rendered).
+    fn needs_images(&self) -> bool {
+        false
+    }
     /// Called before each subtask.
     fn reset(&mut self) {}
     /// The action for this step.
-    fn step(&mut self, obs: &Observation, instruction: &str) -> Action;
+    fn step(&mut self, obs: &Observation<'_>, instruction: &str) -> Action;
 }
 
 /// Holds still with the gripper open.
@@ -27,21 +58,47 @@ pub trait Policy: Send {
 pub struct Noop;
 
 impl Policy for Noop {
-    fn step(&mut self, _obs: &Observation, _instruction: &str) -> Action {
+    fn step(&mut self, _obs: &Observation<'_>, _instruction: &str) -> Action {
         Action::hold()
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// Uniform random relative actions, seeded.
+#[derive(Debug, Clone)]
+pub struct Random {
+    rng: ChaCha8Rng,
+}
 
-    #[test]
-    fn noop_holds() {
-        let obs = Observation {
-            robot_obs: [0.0; 15],
-            scene_obs: vec![0.0; 24],
-        };
-        assert_eq!(Noop.step(&obs, "open the drawer"), Action::hold());
+impl Random {
+    /// A random policy with its own seed.
+    pub fn new(seed: u64) -> Random {
+        Random {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+}
+
+impl Policy for Random {
+    fn step(&mut self, _obs: &Observation<'_>, _instruction: &str) -> Action {
+        let mut a = [0.0f32; 7];
+        for v in a.iter_mut().take(6) {
+            *v = self.rng.gen_range(-1.0..=1.0);
+        }
+        a[6] = if self.rng.gen_bool(0.5) { 1.0 } else { -1.0 };
+        Action::CartesianRel(a)
+    }
+}
+
+/// The built-in policy names.
+pub const BUILT_IN: &[&str] = &["scripted", "noop", "random"];
+
+/// Builds a built-in policy for one chain; `seed` is derived from the run seed and the chain
+/// index, so a chain's rollout does not depend on which worker runs it.
+pub fn built_in(name: &str, seed: u64) -> Option<Box<dyn Policy>> {
+    match name {
+        "noop" => Some(Box::new(Noop)),
+        "random" => Some(Box::new(Random::new(seed))),
+        "scripted" => Some(Box::new(Scripted::new())),
+        _ => None,
     }
 }

@@ -567,6 +567,23 @@ impl World {
         }
     }
 
+    /// World pose of a desk link or named frame (`drawer_handle`, `door_handle`, `switch_knob`,
+    /// `button_top`, `drawer_inside`, ...).
+    pub fn desk_link_pose(&self, link: &str) -> Result<Pose> {
+        let (body, body_from_link) = self.desk.urdf.frame(link)?;
+        Ok(*self.phys.bodies[body].position() * body_from_link)
+    }
+
+    /// Half extents of block `i`'s box.
+    pub fn block_half_extents(&self, i: usize) -> [f32; 3] {
+        self.blocks[i].half_extents
+    }
+
+    /// World pose of block `i`.
+    pub fn block_pose(&self, i: usize) -> Pose {
+        *self.phys.bodies[self.blocks[i].body].position()
+    }
+
     /// World pose of a robot link (including frame-only links such as `tcp` and `gripper_cam`).
     pub fn robot_link_pose(&self, link: &str) -> Result<Pose> {
         let (body, body_from_link) = self.robot_urdf.frame(link)?;

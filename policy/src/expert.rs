@@ -1,0 +1,442 @@
+//! `scripted`: a privileged expert that reads the simulator and solves each task through the
+//! public action interface only (absolute Cartesian targets and the gripper; no teleporting, no
+//! joint writes). Each task is a short list of waypoints planned when the subtask starts.
+
+use playtable_sim::math::{euler_from_quat, quat_from_euler};
+use playtable_sim::tasks::{Check, LightName, Part};
+use playtable_sim::{Action, Orientation, TaskTable, World};
+use rapier3d::math::{Rotation, Vector};
+
+use crate::{Observation, Policy};
+
+/// Height (TCP z) at which the hand travels between places.
+const TRAVEL_Z: f32 = 0.60;
+/// Largest TCP move per control step along a planned path (m).
+const SPEED: f32 = 0.015;
+const OPEN: f32 = 1.0;
+const CLOSE: f32 = -1.0;
+
+#[derive(Debug, Clone, Copy)]
+struct Waypoint {
+    position: Vector,
+    rotation: Rotation,
+    gripper: f32,
+    /// Control steps spent reaching the waypoint (at least 1), then `hold` steps at it.
+    steps: u32,
+    hold: u32,
+}
+
+/// The scripted expert.
+pub struct Scripted {
+    table: TaskTable,
+    plan: Vec<Waypoint>,
+    index: usize,
+    step_in_waypoint: u32,
+    from: (Vector, Rotation),
+    planned: bool,
+    last_gripper: f32,
+}
+
+impl Default for Scripted {
+    fn default() -> Self {
+        Scripted::new()
+    }
+}
+
+/// A downward gripper with the given yaw, leaning `tilt` rad forward (toward +y).
+fn down(yaw: f32, tilt: f32) -> Rotation {
+    Rotation::from_rotation_x(tilt) * quat_from_euler([std::f32::consts::PI, 0.0, yaw])
+}
+
+fn wrap_near(angle: f32, reference: f32, period: f32) -> f32 {
+    let mut a = angle;
+    while a - reference > period / 2.0 {
+        a -= period;
+    }
+    while a - reference < -period / 2.0 {
+        a += period;
+    }
+    a
+}
+
+impl Scripted {
+    /// An expert for the bundled task table.
+    pub fn new() -> Scripted {
+        Scripted {
+            table: TaskTable::bundled(),
+            plan: Vec::new(),
+            index: 0,
+            step_in_waypoint: 0,
+            from: (Vector::ZERO, Rotation::IDENTITY),
+            planned: false,
+            last_gripper: OPEN,
+        }
+    }
+
+    fn tcp_yaw(world: &World) -> f32 {
+        euler_from_quat(quat_from_euler(world.robot.target_euler))[2]
+    }
+
+    /// Gripper yaw that closes across block `i`'s 4 cm side, nearest to `reference`.
+    fn grasp_yaw(world: &World, i: usize, reference: f32) -> f32 {
+        let h = world.block_half_extents(i);
+        let yaw = euler_from_quat(world.block_pose(i).rotation)[2];
+        // Fingers close along (sin ψ, -cos ψ): across the block's shorter horizontal side.
+        let across_y = if h[1] <= h[0] {
+            yaw
+        } else {
+            yaw + std::f32::consts::FRAC_PI_2
+        };
+        wrap_near(across_y, reference, std::f32::consts::PI)
+    }
+
+    /// Waypoint helper: move to `p` with `r`, steps from the distance.
+    fn go(&mut self, p: Vector, r: Rotation, gripper: f32, hold: u32) {
+        let (from_p, from_r) = self
+            .plan
+            .last()
+            .map(|w| (w.position, w.rotation))
+            .unwrap_or(self.from);
+        let dist = (p - from_p).length();
+        let turn = from_r.angle_between(r);
+        let steps = ((dist / SPEED).max(turn / 0.06)).ceil().max(1.0) as u32;
+        self.plan.push(Waypoint {
+            position: p,
+            rotation: r,
+            gripper,
+            steps,
+            hold,
+        });
+    }
+
+    fn set_gripper(&mut self, gripper: f32, hold: u32) {
+        let (p, r) = self
+            .plan
+            .last()
+            .map(|w| (w.position, w.rotation))
+            .unwrap_or(self.from);
+        self.plan.push(Waypoint {
+            position: p,
+            rotation: r,
+            gripper,
+            steps: 1,
+            hold,
+        });
+    }
+
+    /// Up to travel height, across, and down to above `p`.
+    fn approach(&mut self, p: Vector, r: Rotation, gripper: f32) {
+        let (cur, _) = self
+            .plan
+            .last()
+            .map(|w| (w.position, w.rotation))
+            .unwrap_or(self.from);
+        let z = TRAVEL_Z.max(p.z);
+        if cur.z < z - 0.01 {
+            let keep = self.plan.last().map(|w| w.rotation).unwrap_or(self.from.1);
+            self.go(Vector::new(cur.x, cur.y, z), keep, gripper, 0);
+        }
+        self.go(Vector::new(p.x, p.y, z), r, gripper, 2);
+        self.go(p, r, gripper, 3);
+    }
+
+    /// Grasp block `i` where it lies, with the given yaw.
+    fn grasp_block(&mut self, world: &World, i: usize, yaw: f32) -> Vector {
+        let c = world.block_pose(i).translation;
+        let r = down(yaw, 0.0);
+        self.approach(Vector::new(c.x, c.y, c.z + 0.10), r, OPEN);
+        let at = Vector::new(c.x, c.y, c.z + 0.004);
+        self.go(at, r, OPEN, 3);
+        self.set_gripper(CLOSE, 6);
+        at
+    }
+
+    fn held_block(world: &World) -> Option<usize> {
+        let snap = world.snapshot();
+        snap.robot_contacts.iter().find_map(|c| match c.body {
+            playtable_sim::BodyRef::Block(i) => Some(i),
+            _ => None,
+        })
+    }
+
+    fn block_index(world: &World, name: &str) -> Option<usize> {
+        world.scene.blocks.iter().position(|b| b.name == name)
+    }
+
+    fn plan_task(&mut self, world: &World, check: &Check) {
+        let yaw0 = Scripted::tcp_yaw(world);
+        let frame = |name: &str| {
+            world
+                .desk_link_pose(name)
+                .map(|p| p.translation)
+                .unwrap_or(Vector::ZERO)
+        };
+        match check {
+            Check::Lift { block, .. } => {
+                let Some(i) = Scripted::block_index(world, block) else {
+                    return;
+                };
+                let yaw = Scripted::grasp_yaw(world, i, yaw0);
+                let at = self.grasp_block(world, i, yaw);
+                self.go(at + Vector::new(0.0, 0.0, 0.12), down(yaw, 0.0), CLOSE, 30);
+            }
+            Check::Unstack { .. } => {
+                // The top block is the highest one.
+                let i = (0..world.num_blocks())
+                    .max_by(|a, b| {
+                        world
+                            .block_pose(*a)
+                            .translation
+                            .z
+                            .total_cmp(&world.block_pose(*b).translation.z)
+                    })
+                    .unwrap_or(0);
+                let yaw = Scripted::grasp_yaw(world, i, yaw0);
+                let at = self.grasp_block(world, i, yaw);
+                self.go(at + Vector::new(0.0, 0.0, 0.12), down(yaw, 0.0), CLOSE, 30);
+            }
+            Check::Rotate { block, degrees, .. } => {
+                let Some(i) = Scripted::block_index(world, block) else {
+                    return;
+                };
+                let turn = degrees.signum() * 1.45;
+                // Of the two equivalent grasps, take the one whose end yaw stays nearest the
+                // neutral wrist.
+                let yaw = Scripted::grasp_yaw(world, i, yaw0 - turn / 2.0);
+                let at = self.grasp_block(world, i, yaw);
+                let up = at + Vector::new(0.0, 0.0, 0.025);
+                self.go(up, down(yaw, 0.0), CLOSE, 1);
+                self.go(up, down(yaw + turn, 0.0), CLOSE, 2);
+                self.go(
+                    at + Vector::new(0.0, 0.0, 0.002),
+                    down(yaw + turn, 0.0),
+                    CLOSE,
+                    2,
+                );
+                self.set_gripper(OPEN, 4);
+                self.go(
+                    at + Vector::new(0.0, 0.0, 0.10),
+                    down(yaw + turn, 0.0),
+                    OPEN,
+                    30,
+                );
+            }
+            Check::Push { block, dx } => {
+                let Some(i) = Scripted::block_index(world, block) else {
+                    return;
+                };
+                let yaw = Scripted::grasp_yaw(world, i, yaw0);
+                let at = self.grasp_block(world, i, yaw);
+                // Slide it along the desk top, drifting back so it clears the button housing.
+                let to = Vector::new(at.x + dx.signum() * 0.125, at.y.max(-0.05), at.z - 0.002);
+                self.go(to, down(yaw, 0.0), CLOSE, 2);
+                self.set_gripper(OPEN, 3);
+                self.go(to + Vector::new(0.0, 0.0, 0.10), down(yaw, 0.0), OPEN, 30);
+            }
+            Check::PushIntoDrawer => {
+                // The block on the desk top is the one not in a compartment or the drawer.
+                let i = (0..world.num_blocks())
+                    .find(|&i| {
+                        let p = world.block_pose(i).translation;
+                        p.y < 0.0 && p.y > -0.18 && p.z > 0.45
+                    })
+                    .unwrap_or(0);
+                let yaw = Scripted::grasp_yaw(world, i, yaw0);
+                let at = self.grasp_block(world, i, yaw);
+                // Slide it over the front edge above the open drawer, then let go.
+                let over = Vector::new(at.x, -0.27, at.z + 0.01);
+                self.go(over, down(yaw, 0.0), CLOSE, 2);
+                self.set_gripper(OPEN, 6);
+                self.go(over + Vector::new(0.0, 0.0, 0.12), down(yaw, 0.0), OPEN, 30);
+            }
+            Check::Place { surface } => {
+                let held = Scripted::held_block(world);
+                let tcp = world.robot_obs();
+                let tcp_p = Vector::new(tcp[0], tcp[1], tcp[2]);
+                let below = held
+                    .map(|i| tcp_p.z - world.block_pose(i).translation.z)
+                    .unwrap_or(0.0);
+                let yaw = yaw0;
+                let dest = if surface == "drawer_link" {
+                    let p = frame("drawer_inside");
+                    Vector::new(p.x, p.y, p.z + 0.02 + 0.012)
+                } else {
+                    let e = world.scene.eval.as_ref();
+                    let door_left = world.scene_obs()[0] > 0.5 * world.part_ranges()[0][1];
+                    let p = match (e, door_left) {
+                        (Some(e), true) => e.slider_right,
+                        (Some(e), false) => e.slider_left,
+                        (None, _) => [0.0, 0.09, 0.46],
+                    };
+                    Vector::new(p[0], p[1], p[2] + 0.008)
+                };
+                let target = Vector::new(dest.x, dest.y, dest.z + below);
+                self.approach(target + Vector::new(0.0, 0.0, 0.06), down(yaw, 0.0), CLOSE);
+                self.go(target, down(yaw, 0.0), CLOSE, 2);
+                self.set_gripper(OPEN, 6);
+                self.go(
+                    target + Vector::new(0.0, 0.0, 0.10),
+                    down(yaw, 0.0),
+                    OPEN,
+                    30,
+                );
+            }
+            Check::Stack { .. } => {
+                let held = Scripted::held_block(world);
+                let tcp = world.robot_obs();
+                let below = held
+                    .map(|i| tcp[2] - world.block_pose(i).translation.z)
+                    .unwrap_or(0.0);
+                // The other block on the desk top (lowest, on the table area).
+                let target = (0..world.num_blocks())
+                    .filter(|&i| Some(i) != held)
+                    .filter(|&i| {
+                        let p = world.block_pose(i).translation;
+                        p.y < 0.0 && p.y > -0.18 && p.z > 0.45
+                    })
+                    .min_by(|a, b| {
+                        world
+                            .block_pose(*a)
+                            .translation
+                            .y
+                            .total_cmp(&world.block_pose(*b).translation.y)
+                    });
+                let Some(j) = target else { return };
+                let top = world.block_pose(j).translation;
+                let hz = held.map(|i| world.block_half_extents(i)[2]).unwrap_or(0.02);
+                let z = top.z + world.block_half_extents(j)[2] + hz + 0.006 + below;
+                let p = Vector::new(top.x, top.y, z);
+                self.approach(p + Vector::new(0.0, 0.0, 0.06), down(yaw0, 0.0), CLOSE);
+                self.go(p, down(yaw0, 0.0), CLOSE, 3);
+                self.set_gripper(OPEN, 8);
+                self.go(p + Vector::new(0.0, 0.0, 0.10), down(yaw0, 0.0), OPEN, 30);
+            }
+            Check::MovePart {
+                part: Part::Drawer,
+                delta,
+            } => {
+                let h = frame("drawer_handle");
+                let r = down(0.0, 0.0);
+                let grip = Vector::new(h.x, h.y, h.z + 0.002);
+                self.approach(grip + Vector::new(0.0, 0.0, 0.12), r, OPEN);
+                self.go(grip, r, OPEN, 3);
+                self.set_gripper(CLOSE, 6);
+                let q = world.scene_obs()[1];
+                let travel = if *delta > 0.0 {
+                    (world.part_ranges()[1][1] - q) + 0.01
+                } else {
+                    -(q + 0.01)
+                };
+                let pulled = grip - Vector::new(0.0, travel, 0.0);
+                self.go(pulled, r, CLOSE, 4);
+                self.set_gripper(OPEN, 4);
+                self.go(pulled + Vector::new(0.0, 0.0, 0.12), r, OPEN, 30);
+            }
+            Check::MovePart {
+                part: Part::Door,
+                delta,
+            } => {
+                let h = frame("door_handle");
+                let r = down(std::f32::consts::FRAC_PI_2, 0.0);
+                let side = if *delta > 0.0 { 1.0 } else { -1.0 };
+                let start = Vector::new(h.x + side * 0.045, h.y - 0.02, h.z);
+                self.approach(start + Vector::new(0.0, 0.0, 0.10), r, CLOSE);
+                self.go(start, r, CLOSE, 2);
+                let end = start - Vector::new(side * (world.part_ranges()[0][1] - 0.02), 0.0, 0.0);
+                self.go(end, r, CLOSE, 3);
+                self.go(end + Vector::new(0.0, -0.05, 0.12), r, CLOSE, 30);
+            }
+            Check::Toggle {
+                light: LightName::Led,
+                ..
+            } => {
+                let b = frame("button_top");
+                let r = down(yaw0, 0.0);
+                self.approach(Vector::new(b.x, b.y, b.z + 0.08), r, CLOSE);
+                self.go(Vector::new(b.x, b.y, b.z + 0.0), r, CLOSE, 8);
+                self.go(Vector::new(b.x, b.y, b.z + 0.08), r, CLOSE, 30);
+            }
+            Check::Toggle {
+                light: LightName::Bulb,
+                to,
+                ..
+            } => {
+                let k = frame("switch_knob");
+                let r = down(std::f32::consts::FRAC_PI_2, 0.6);
+                let grip = Vector::new(k.x, k.y, k.z + 0.01);
+                self.approach(grip + Vector::new(0.0, -0.035, 0.08), r, OPEN);
+                self.go(grip, r, OPEN, 3);
+                self.set_gripper(CLOSE, 6);
+                let along = Vector::new(0.0, 0.5, 0.866) * if *to { 0.075 } else { -0.075 };
+                self.go(grip + along, r, CLOSE, 4);
+                self.set_gripper(OPEN, 4);
+                self.go(grip + along + Vector::new(0.0, -0.06, 0.06), r, OPEN, 30);
+            }
+        }
+    }
+}
+
+impl Policy for Scripted {
+    fn reset(&mut self) {
+        self.plan.clear();
+        self.index = 0;
+        self.step_in_waypoint = 0;
+        self.planned = false;
+    }
+
+    fn step(&mut self, obs: &Observation<'_>, instruction: &str) -> Action {
+        let world = obs.world;
+        if !self.planned {
+            self.planned = true;
+            self.from = (
+                world.robot.target_position,
+                quat_from_euler(world.robot.target_euler),
+            );
+            self.last_gripper = world.robot.gripper_action;
+            if let Some(task) = self.table.by_instruction(instruction) {
+                let check = task.check.clone();
+                self.plan_task(world, &check);
+            }
+        }
+        let Some(w) = self.plan.get(self.index).copied() else {
+            let (p, r) = self
+                .plan
+                .last()
+                .map(|w| (w.position, w.rotation))
+                .unwrap_or(self.from);
+            return abs(
+                p,
+                r,
+                self.plan
+                    .last()
+                    .map(|w| w.gripper)
+                    .unwrap_or(self.last_gripper),
+            );
+        };
+        let (from_p, from_r) = if self.index == 0 {
+            self.from
+        } else {
+            (
+                self.plan[self.index - 1].position,
+                self.plan[self.index - 1].rotation,
+            )
+        };
+        self.step_in_waypoint += 1;
+        let t = (self.step_in_waypoint as f32 / w.steps as f32).min(1.0);
+        let p = from_p + (w.position - from_p) * t;
+        let r = from_r.slerp(w.rotation, t);
+        if self.step_in_waypoint >= w.steps + w.hold {
+            self.index += 1;
+            self.step_in_waypoint = 0;
+        }
+        abs(p, r, w.gripper)
+    }
+}
+
+fn abs(p: Vector, r: Rotation, gripper: f32) -> Action {
+    Action::CartesianAbs {
+        position: p.to_array(),
+        orientation: Orientation::Quaternion(r.to_array()),
+        gripper,
+    }
+}
