@@ -26,10 +26,10 @@
     <collision><origin xyz="0.302 0.09 0.43" rpy="0 0 0"/><geometry><box size="0.276 0.14 0.02"/></geometry></collision>
     <visual><origin xyz="0 0.17 0.524" rpy="0 0 0"/><geometry><box size="0.88 0.02 0.208"/></geometry><material name="wood"/></visual>
     <collision><origin xyz="0 0.17 0.524" rpy="0 0 0"/><geometry><box size="0.88 0.02 0.208"/></geometry></collision>
-    <visual><origin xyz="0 0.155 0.619" rpy="0 0 0"/><geometry><box size="0.88 0.05 0.018"/></geometry><material name="wood"/></visual>
-    <collision><origin xyz="0 0.155 0.619" rpy="0 0 0"/><geometry><box size="0.88 0.05 0.018"/></geometry></collision>
-    <visual><origin xyz="0 0.15 0.638" rpy="0 0 0"/><geometry><box size="0.88 0.06 0.02"/></geometry><material name="wood"/></visual>
-    <collision><origin xyz="0 0.15 0.638" rpy="0 0 0"/><geometry><box size="0.88 0.06 0.02"/></geometry></collision>
+    <visual><origin xyz="0 0.17 0.619" rpy="0 0 0"/><geometry><box size="0.88 0.02 0.018"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0 0.17 0.619" rpy="0 0 0"/><geometry><box size="0.88 0.02 0.018"/></geometry></collision>
+    <visual><origin xyz="0 0.17 0.638" rpy="0 0 0"/><geometry><box size="0.88 0.02 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0 0.17 0.638" rpy="0 0 0"/><geometry><box size="0.88 0.02 0.02"/></geometry></collision>
     <visual><origin xyz="-0.43 0.09 0.525" rpy="0 0 0"/><geometry><box size="0.02 0.14 0.17"/></geometry><material name="wood"/></visual>
     <collision><origin xyz="-0.43 0.09 0.525" rpy="0 0 0"/><geometry><box size="0.02 0.14 0.17"/></geometry></collision>
     <visual><origin xyz="0.43 0.09 0.525" rpy="0 0 0"/><geometry><box size="0.02 0.14 0.17"/></geometry><material name="wood"/></visual>
@@ -76,17 +76,17 @@
     <limit lower="0" upper="0.088" effort="4" velocity="1"/>
   </joint>
   <link name="slide_link">
-    <inertial><origin xyz="0.145 -0.025 0" rpy="0 0 0"/><mass value="1.5435"/><inertia ixx="0.006174" ixy="0" ixz="0" iyy="0.006174" iyz="0" izz="0.006174"/></inertial>
-    <visual><origin xyz="0.145 -0.025 0" rpy="1.0472 0 0"/><geometry><box size="0.28 0.24 0.022"/></geometry><material name="front"/></visual>
-    <collision><origin xyz="0.145 -0.025 0" rpy="1.0472 0 0"/><geometry><box size="0.28 0.24 0.022"/></geometry></collision>
-    <visual><origin xyz="0.145 -0.0553109 -0.0125" rpy="1.0472 0 0"/><geometry><box size="0.04 0.025 0.07"/></geometry><material name="front"/></visual>
-    <collision><origin xyz="0.145 -0.0553109 -0.0125" rpy="1.0472 0 0"/><geometry><box size="0.04 0.025 0.07"/></geometry></collision>
+    <inertial><origin xyz="0.145 -0.025 0.02" rpy="0 0 0"/><mass value="1.5435"/><inertia ixx="0.006174" ixy="0" ixz="0" iyy="0.006174" iyz="0" izz="0.006174"/></inertial>
+    <visual><origin xyz="0.145 -0.025 0.02" rpy="1.0472 0 0"/><geometry><box size="0.28 0.24 0.022"/></geometry><material name="front"/></visual>
+    <collision><origin xyz="0.145 -0.025 0.02" rpy="1.0472 0 0"/><geometry><box size="0.28 0.24 0.022"/></geometry></collision>
+    <visual><origin xyz="0.145 -0.0553109 0.0075" rpy="1.0472 0 0"/><geometry><box size="0.04 0.025 0.07"/></geometry><material name="front"/></visual>
+    <collision><origin xyz="0.145 -0.0553109 0.0075" rpy="1.0472 0 0"/><geometry><box size="0.04 0.025 0.07"/></geometry></collision>
   </link>
   <link name="door_handle">
   </link>
   <joint name="door_handle_frame" type="fixed">
     <parent link="slide_link"/><child link="door_handle"/>
-    <origin xyz="0.145 -0.0553109 -0.0125" rpy="0 0 0"/>
+    <origin xyz="0.145 -0.0553109 0.0075" rpy="0 0 0"/>
   </joint>
   <joint name="base__slide" type="prismatic">
     <parent link="base_link"/><child link="slide_link"/>
@@ -138,7 +138,7 @@
   </link>
   <joint name="base__led" type="fixed">
     <parent link="base_link"/><child link="led_link"/>
-    <origin xyz="-0.12 0.16 0.648" rpy="0 0 0"/>
+    <origin xyz="-0.12 0.17 0.648" rpy="0 0 0"/>
   </joint>
   <link name="light_link">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.174"/><inertia ixx="0.000696" ixy="0" ixz="0" iyy="0.000696" iyz="0" izz="0.000696"/></inertial>
@@ -149,7 +149,7 @@
   </link>
   <joint name="base__light" type="fixed">
     <parent link="base_link"/><child link="light_link"/>
-    <origin xyz="0.3 0.132 0.648" rpy="0 0 0"/>
+    <origin xyz="0.3 0.166 0.648" rpy="0 0 0"/>
   </joint>
   <link name="plank_link">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="2.84"/><inertia ixx="0.01136" ixy="0" ixz="0" iyy="0.01136" iyz="0" izz="0.01136"/></inertial>

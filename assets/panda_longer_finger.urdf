@@ -35,13 +35,13 @@
   </link>
   <link name="panda_link6">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="1.3"/><inertia ixx="0.0052" ixy="0" ixz="0" iyy="0.0052" iyz="0" izz="0.0052"/></inertial>
-    <visual><origin xyz="0.04 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.05" length="0.1"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0.04 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.05" length="0.1"/></geometry></collision>
+    <visual><origin xyz="0.04 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.042" length="0.1"/></geometry><material name="white"/></visual>
+    <collision><origin xyz="0.04 0 0" rpy="0 1.5708 0"/><geometry><cylinder radius="0.042" length="0.1"/></geometry></collision>
   </link>
   <link name="panda_link7">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.2"/><inertia ixx="0.0008" ixy="0" ixz="0" iyy="0.0008" iyz="0" izz="0.0008"/></inertial>
-    <visual><origin xyz="0 0 0.06" rpy="0 0 0"/><geometry><cylinder radius="0.045" length="0.08"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0 0 0.06" rpy="0 0 0"/><geometry><cylinder radius="0.045" length="0.08"/></geometry></collision>
+    <visual><origin xyz="0 0 0.06" rpy="0 0 0"/><geometry><cylinder radius="0.038" length="0.08"/></geometry><material name="white"/></visual>
+    <collision><origin xyz="0 0 0.06" rpy="0 0 0"/><geometry><cylinder radius="0.038" length="0.08"/></geometry></collision>
   </link>
   <joint name="panda_joint1" type="revolute">
     <parent link="panda_link0"/><child link="panda_link1"/>

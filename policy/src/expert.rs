@@ -79,15 +79,28 @@ impl Scripted {
 
     /// Gripper yaw that closes across block `i`'s 4 cm side, nearest to `reference`.
     fn grasp_yaw(world: &World, i: usize, reference: f32) -> f32 {
+        use std::f32::consts::{FRAC_PI_2, PI};
         let h = world.block_half_extents(i);
         let yaw = euler_from_quat(world.block_pose(i).rotation)[2];
-        // Fingers close along (sin ψ, -cos ψ): across the block's shorter horizontal side.
-        let across_y = if h[1] <= h[0] {
-            yaw
+        // Fingers close along (sin ψ, -cos ψ): across the block's shorter horizontal side,
+        // or across either side when both fit the open fingers.
+        let across_y = if h[1] <= h[0] { yaw } else { yaw + FRAC_PI_2 };
+        let both_fit = h[0].max(h[1]) < 0.033;
+        let candidates: Vec<f32> = if both_fit {
+            vec![across_y, across_y + FRAC_PI_2]
         } else {
-            yaw + std::f32::consts::FRAC_PI_2
+            vec![across_y]
         };
-        wrap_near(across_y, reference, std::f32::consts::PI)
+        // Under the cabinet roof the hand must lie along x (ψ near π/2 mod π); elsewhere stay
+        // near the current wrist yaw.
+        let under_roof = world.block_pose(i).translation.y > 0.02;
+        let goal = if under_roof { FRAC_PI_2 } else { reference };
+        let off = |a: f32| (wrap_near(a, goal, PI) - goal).abs();
+        let best = candidates
+            .into_iter()
+            .min_by(|a, b| off(*a).total_cmp(&off(*b)))
+            .unwrap_or(across_y);
+        wrap_near(best, if under_roof { FRAC_PI_2 } else { reference }, PI)
     }
 
     /// Waypoint helper: move to `p` with `r`, steps from the distance.

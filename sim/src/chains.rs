@@ -163,8 +163,8 @@ impl SymState {
                 }
             }
             Check::Place { surface } => {
-                for i in 0..3 {
-                    if blocks[i] != Place::Grasped {
+                for (i, place) in blocks.iter().enumerate() {
+                    if *place != Place::Grasped {
                         continue;
                     }
                     let dest = match surface.as_str() {

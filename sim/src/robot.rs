@@ -230,7 +230,14 @@ impl Robot {
     /// clipped to the controller's joint limits.
     fn solve_ik(&mut self, world: &PhysicsWorld, position: Vector, rotation: Rotation) -> [f32; 7] {
         let world_from_tcp = Pose::from_parts(position, rotation);
-        let world_from_hand = world_from_tcp * self.hand_from_tcp.inverse();
+        let mut world_from_hand = world_from_tcp * self.hand_from_tcp.inverse();
+        // rapier's IK turns by the target-times-inverse quaternion's scaled axis, which goes the
+        // long way round when the two quaternions lie in opposite hemispheres (measured: a
+        // 1.5 cm move flipped the wrist by 1.5 rad). Pick the target's sign nearest the hand.
+        let current = world.bodies[self.hand_body].position().rotation;
+        if world_from_hand.rotation.dot(current) < 0.0 {
+            world_from_hand.rotation = -world_from_hand.rotation;
+        }
         let (mb, _) = world.multibody_joints.get(self.arm[0]).expect("arm joint");
         let options = InverseKinematicsOption {
             damping: 0.05,

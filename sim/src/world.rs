@@ -267,7 +267,10 @@ impl World {
         for h in [desk.door, desk.drawer, desk.switch] {
             let (data, axis) = joints::data_mut(&mut phys.multibody_joints, h);
             data.set_motor_model(axis, MotorModel::ForceBased);
-            data.set_motor_velocity(axis, 0.0, 1000.0);
+            // A stiff velocity constraint capped at the brake force acts as Coulomb friction;
+            // with a soft one (1000 N·s/m) the switch crept down its incline at 2 mm/s under
+            // its own weight (measured) and the bulb went out by itself.
+            data.set_motor_velocity(axis, 0.0, 1.0e6);
             data.set_motor_max_force(axis, parts.brake_force);
         }
         {
@@ -527,6 +530,21 @@ impl World {
                 }
             }
         }
+        out
+    }
+
+    /// Which robot link touches what, for debugging contact verdicts.
+    pub fn robot_contact_pairs(&self) -> Vec<(String, ContactRef)> {
+        let mut out = Vec::new();
+        for (link, cols) in &self.robot_urdf.colliders {
+            for other in self.contacts_of(cols) {
+                if other.body != BodyRef::Robot {
+                    out.push((link.clone(), other));
+                }
+            }
+        }
+        out.sort();
+        out.dedup();
         out
     }
 

@@ -1,5 +1,8 @@
 //! Chain generation (spec 6.1) and reset vectors (spec 6.5).
 
+// The positions keep the spec's digits as published.
+#![allow(clippy::excessive_precision)]
+
 use std::collections::{BTreeMap, BTreeSet};
 
 use playtable_sim::chains::{self, Drawer, Place, Slider, SymState};
