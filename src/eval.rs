@@ -175,3 +175,38 @@ pub fn score(results: &[ChainResult]) -> Scores {
         steps,
     }
 }
+
+/// Evaluates a policy on `chains` with `jobs` threads, one policy per chain from `make(index)`,
+/// without rendering (policies that need images get them through `playtable eval`). Results
+/// come back in chain order and do not depend on `jobs`.
+pub fn evaluate_with<F>(
+    scene: &Scene,
+    chains: &[Chain],
+    jobs: usize,
+    make: F,
+) -> Result<Vec<ChainResult>, EnvError>
+where
+    F: Fn(usize) -> Box<dyn Policy> + Sync,
+{
+    use rayon::prelude::*;
+    let table = TaskTable::bundled();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .build()
+        .map_err(|e| {
+            EnvError::Sim(playtable_sim::SimError::InvalidState {
+                what: "thread pool",
+                message: e.to_string(),
+            })
+        })?;
+    pool.install(|| {
+        chains
+            .par_iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let mut policy = make(i);
+                run_chain(scene, &table, i, c, policy.as_mut(), None)
+            })
+            .collect()
+    })
+}

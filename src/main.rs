@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use playtable::env::Env;
-use playtable::sim::{Action, Scene, World};
+use playtable::sim::{Action, Scene, TaskTable, World};
 use playtable::{files, images};
 use serde_json::json;
 
@@ -93,6 +93,11 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// The task table, and why each task does or does not count as done between two states.
+    Tasks {
+        #[command(subcommand)]
+        command: TasksCommand,
+    },
     /// Which graphics adapter renders, and whether rendering both cameras works.
     Doctor {
         /// Bundled scene name or path to render as the check.
@@ -113,6 +118,32 @@ enum Command {
         /// Output folder (created if missing).
         #[arg(long)]
         out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum TasksCommand {
+    /// The 34 tasks with their categories and instructions.
+    List {
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Reset to each state (settling one physics step, as CALVIN does) and report, for every
+    /// task, whether it counts as done and, when not, which condition failed.
+    Explain {
+        /// Bundled scene name or path.
+        #[arg(long, default_value = "D")]
+        scene: String,
+        /// Start state: {"robot_obs": [...15], "scene_obs": [...24]}.
+        #[arg(long)]
+        start: PathBuf,
+        /// End state, same format.
+        #[arg(long)]
+        end: PathBuf,
+        /// Print JSON: {"completed": [...], "tasks": {"name": {"done": bool, "reason": "..."}}}.
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -152,6 +183,18 @@ fn run(cli: Cli) -> Result<()> {
             render,
         } => bench(&scene, steps, render),
         Command::Doctor { scene } => doctor(&scene),
+        Command::Tasks {
+            command: TasksCommand::List { json },
+        } => tasks_list(json),
+        Command::Tasks {
+            command:
+                TasksCommand::Explain {
+                    scene,
+                    start,
+                    end,
+                    json,
+                },
+        } => tasks_explain(&scene, &start, &end, json),
         Command::Eval {
             scene,
             policy,
@@ -291,6 +334,64 @@ fn rollout(
             playtable::rollout::run(&mut world, &actions, &mut lock)
         }
     }
+}
+
+fn tasks_list(as_json: bool) -> Result<()> {
+    let table = TaskTable::bundled();
+    if as_json {
+        println!("{}", serde_json::to_string_pretty(&table.tasks)?);
+        return Ok(());
+    }
+    for t in &table.tasks {
+        println!("{:<26} cat {:>2}  {}", t.name, t.category, t.instruction);
+    }
+    Ok(())
+}
+
+fn tasks_explain(spec: &str, start: &Path, end: &Path, as_json: bool) -> Result<()> {
+    let table = TaskTable::bundled();
+    let mut world = load_world(spec)?;
+    let snapshot_of = |world: &mut World, path: &Path| -> Result<playtable::sim::Snapshot> {
+        reset_world(world, Some(path), 0)?;
+        Ok(world.snapshot())
+    };
+    let s = snapshot_of(&mut world, start)?;
+    let e = snapshot_of(&mut world, end)?;
+    let mut completed = Vec::new();
+    let mut tasks = serde_json::Map::new();
+    for t in &table.tasks {
+        let verdict = t.check.evaluate(&s, &e);
+        if verdict.is_ok() {
+            completed.push(t.name.clone());
+        }
+        tasks.insert(
+            t.name.clone(),
+            json!({"done": verdict.is_ok(), "reason": verdict.err().unwrap_or_default()}),
+        );
+    }
+    if as_json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({"completed": completed, "tasks": tasks}))?
+        );
+        return Ok(());
+    }
+    for (name, v) in &tasks {
+        if v["done"].as_bool().unwrap_or(false) {
+            println!("{name}: done");
+        } else {
+            println!("{name}: {}", v["reason"].as_str().unwrap_or(""));
+        }
+    }
+    println!(
+        "completed: {}",
+        if completed.is_empty() {
+            "none".to_string()
+        } else {
+            completed.join(", ")
+        }
+    );
+    Ok(())
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize), String> {

@@ -284,3 +284,49 @@ fn doctor_without_an_adapter_names_the_packages_and_fails() {
         "{e}"
     );
 }
+
+#[test]
+fn tasks_explain_reports_each_verdict_and_its_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let start = write(dir.path(), "s.json", RESET);
+    // The same state with the drawer closed by 0.15 and the LED off.
+    let end_text = RESET.replace(
+        "[0.28, 0.22, 0, 0.088, 1, 1,",
+        "[0.28, 0.07, 0, 0.088, 1, 0,",
+    );
+    assert_ne!(end_text, RESET);
+    let end = write(dir.path(), "e.json", &end_text);
+    let o = playtable(&[
+        "tasks", "explain", "--scene", "D", "--start", &start, "--end", &end, "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let done: Vec<&str> = v["completed"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_str().unwrap())
+        .collect();
+    assert_eq!(done, vec!["close_drawer", "turn_off_led"]);
+    assert_eq!(v["tasks"].as_object().unwrap().len(), 34);
+    assert!(
+        v["tasks"]["open_drawer"]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("moved -0.150 < 0.12"),
+        "{}",
+        v["tasks"]["open_drawer"]
+    );
+    assert!(
+        v["tasks"]["lift_blue_block_table"]["reason"]
+            .as_str()
+            .unwrap()
+            .starts_with("dz "),
+        "{}",
+        v["tasks"]["lift_blue_block_table"]
+    );
+    let text = playtable(&["tasks", "explain", "--start", &start, "--end", &end]);
+    assert!(String::from_utf8_lossy(&text.stdout).contains("close_drawer: done"));
+    let list = playtable(&["tasks", "list"]);
+    assert_eq!(String::from_utf8_lossy(&list.stdout).lines().count(), 34);
+}

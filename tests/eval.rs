@@ -1,0 +1,174 @@
+//! The evaluation protocol end to end, on short chain lists.
+
+use std::process::Command;
+
+fn playtable(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_playtable"))
+        .args(args)
+        .output()
+        .expect("run playtable")
+}
+
+fn results(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn noop_scores_zero_and_random_near_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    for policy in ["noop", "random"] {
+        let out = dir.path().join(policy);
+        let o = playtable(&[
+            "eval",
+            "--policy",
+            policy,
+            "--chains",
+            "4",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r = results(&out);
+        let avg = r["avg_len"].as_f64().unwrap();
+        if policy == "noop" {
+            assert_eq!(avg, 0.0);
+        } else {
+            assert!(avg <= 0.5, "random avg len {avg}");
+        }
+        assert_eq!(r["chains"], 4);
+        assert_eq!(
+            r["steps"].as_u64().unwrap() % 360,
+            0,
+            "failed subtasks run the full 360 steps"
+        );
+        let lines = std::fs::read_to_string(out.join("chains.jsonl")).unwrap();
+        assert_eq!(lines.lines().count(), 4);
+        let first: serde_json::Value = serde_json::from_str(lines.lines().next().unwrap()).unwrap();
+        assert_eq!(first["index"], 0);
+        assert_eq!(first["tasks"].as_array().unwrap().len(), 5);
+        assert!(
+            first["failure"].as_str().is_some(),
+            "a failed chain says why"
+        );
+    }
+}
+
+#[test]
+fn results_do_not_depend_on_jobs_and_rerun_bit_identically() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut chains = Vec::new();
+    for (name, jobs) in [("a", "1"), ("b", "2"), ("c", "2")] {
+        let out = dir.path().join(name);
+        let o = playtable(&[
+            "eval",
+            "--policy",
+            "scripted",
+            "--chains",
+            "3",
+            "--jobs",
+            jobs,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        chains.push(std::fs::read(out.join("chains.jsonl")).unwrap());
+    }
+    assert_eq!(chains[0], chains[1], "--jobs 1 and --jobs 2 differ");
+    assert_eq!(chains[1], chains[2], "two runs differ");
+    let r = results(&dir.path().join("a"));
+    assert!(
+        r["avg_len"].as_f64().unwrap() > 0.0,
+        "the expert solves something"
+    );
+}
+
+#[test]
+fn a_run_resumes_and_refuses_another_runs_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = playtable(&[
+        "eval",
+        "--policy",
+        "noop",
+        "--chains",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let full = std::fs::read(out.join("chains.jsonl")).unwrap();
+    // Simulate an interrupted run: two chains recorded, the third cut mid-line.
+    let text = String::from_utf8(full.clone()).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let partial = format!("{}\n{}\n{}", lines[0], lines[2], &lines[1][..20]);
+    std::fs::write(out.join("chains.progress.jsonl"), partial).unwrap();
+    std::fs::remove_file(out.join("chains.jsonl")).unwrap();
+    let o = playtable(&[
+        "eval",
+        "--policy",
+        "noop",
+        "--chains",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read(out.join("chains.jsonl")).unwrap(),
+        full,
+        "resumed run must equal the full run"
+    );
+    let r = results(&out);
+    assert_eq!(r["steps"].as_u64().unwrap(), 3 * 360);
+    let o = playtable(&[
+        "eval",
+        "--policy",
+        "random",
+        "--chains",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("holds a different run"));
+}
+
+#[test]
+fn shards_cover_the_list() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut indices = Vec::new();
+    for shard in ["0/2", "1/2"] {
+        let out = dir.path().join(shard.replace('/', "_"));
+        let o = playtable(&[
+            "eval",
+            "--policy",
+            "noop",
+            "--chains",
+            "5",
+            "--shard",
+            shard,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        for l in std::fs::read_to_string(out.join("chains.jsonl"))
+            .unwrap()
+            .lines()
+        {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            indices.push(v["index"].as_u64().unwrap());
+        }
+    }
+    indices.sort();
+    assert_eq!(indices, vec![0, 1, 2, 3, 4]);
+    let o = playtable(&[
+        "eval",
+        "--policy",
+        "noop",
+        "--shard",
+        "2/2",
+        "--out",
+        dir.path().join("x").to_str().unwrap(),
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("expected 0 <= I < N"));
+}
