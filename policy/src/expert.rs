@@ -176,8 +176,23 @@ impl Scripted {
         world.scene.blocks.iter().position(|b| b.name == name)
     }
 
+    /// A block the hand holds in the air (touching nothing but the robot).
+    fn carried_block(world: &World) -> Option<usize> {
+        let snap = world.snapshot();
+        Scripted::held_block(world).filter(|&i| snap.blocks[i].contacts.iter().all(|c| c.body == playtable_sim::BodyRef::Robot))
+    }
+
     fn plan_task(&mut self, world: &World, check: &Check) {
         let yaw0 = Scripted::tcp_yaw(world);
+        // A subtask can end with the hand still closed on a block (a rotate or a push counts
+        // once the block rests). Unless this task needs a carried block, let go first.
+        let keeps_block = matches!(check, Check::Place { .. } | Check::Stack { .. } | Check::MovePart { .. });
+        let carried = Scripted::carried_block(world).is_some();
+        if Scripted::held_block(world).is_some() && !(keeps_block && carried) {
+            self.set_gripper(OPEN, 5);
+            let (p, r) = self.plan.last().map(|w| (w.position, w.rotation)).unwrap_or(self.from);
+            self.go(p + Vector::new(0.0, 0.0, 0.06), r, OPEN, 0);
+        }
         let frame = |name: &str| {
             world
                 .desk_link_pose(name)
@@ -324,40 +339,33 @@ impl Scripted {
                 self.set_gripper(OPEN, 8);
                 self.go(p + Vector::new(0.0, 0.0, 0.10), down(yaw0, 0.0), OPEN, 30);
             }
-            Check::MovePart {
-                part: Part::Drawer,
-                delta,
-            } => {
+            Check::MovePart { part: Part::Drawer, delta } => {
+                // Hook the closed hand behind the handle bar (opening) or in front of it
+                // (closing), move it fast past the threshold, then lift away: the drawer coasts
+                // on while nothing touches it, so the next subtask starts with a free hand.
                 let h = frame("drawer_handle");
                 let r = down(0.0, 0.0);
-                let grip = Vector::new(h.x, h.y, h.z + 0.002);
-                self.approach(grip + Vector::new(0.0, 0.0, 0.12), r, OPEN);
-                self.go(grip, r, OPEN, 3);
-                self.set_gripper(CLOSE, 6);
                 let q = world.scene_obs()[1];
-                let travel = if *delta > 0.0 {
-                    (world.part_ranges()[1][1] - q) + 0.01
-                } else {
-                    -(q + 0.01)
-                };
-                let pulled = grip - Vector::new(0.0, travel, 0.0);
-                self.go(pulled, r, CLOSE, 4);
-                self.set_gripper(OPEN, 4);
-                self.go(pulled + Vector::new(0.0, 0.0, 0.12), r, OPEN, 30);
+                let (side, travel) = if *delta > 0.0 { (1.0, delta + 0.035) } else { (-1.0, (-delta + 0.035).min(q + 0.01)) };
+                let hook = Vector::new(h.x, h.y + side * 0.035, h.z + 0.002);
+                self.approach(hook + Vector::new(0.0, 0.0, 0.10), r, CLOSE);
+                self.go(hook, r, CLOSE, 2);
+                let pulled = hook - Vector::new(0.0, side * travel, 0.0);
+                self.go(pulled, r, CLOSE, 0);
+                self.go(pulled + Vector::new(0.0, 0.0, 0.12), r, CLOSE, 30);
             }
-            Check::MovePart {
-                part: Part::Door,
-                delta,
-            } => {
+            Check::MovePart { part: Part::Door, delta } => {
                 let h = frame("door_handle");
                 let r = down(std::f32::consts::FRAC_PI_2, 0.0);
                 let side = if *delta > 0.0 { 1.0 } else { -1.0 };
                 let start = Vector::new(h.x + side * 0.045, h.y - 0.02, h.z);
                 self.approach(start + Vector::new(0.0, 0.0, 0.10), r, CLOSE);
                 self.go(start, r, CLOSE, 2);
-                let end = start - Vector::new(side * (world.part_ranges()[0][1] - 0.02), 0.0, 0.0);
-                self.go(end, r, CLOSE, 3);
-                self.go(end + Vector::new(0.0, -0.05, 0.12), r, CLOSE, 30);
+                // Push to just short of the threshold, then back off: the door coasts past it
+                // untouched (4 N of friction on 1.5 kg).
+                let end = start - Vector::new(side * (delta.abs() + 0.01), 0.0, 0.0);
+                self.go(end, r, CLOSE, 0);
+                self.go(end + Vector::new(side * 0.03, -0.04, 0.10), r, CLOSE, 30);
             }
             Check::Toggle {
                 light: LightName::Led,
