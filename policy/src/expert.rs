@@ -122,6 +122,14 @@ impl Scripted {
         });
     }
 
+    /// Like `go`, at half speed: for the last centimetres before contact.
+    fn go_slow(&mut self, p: Vector, r: Rotation, gripper: f32, hold: u32) {
+        self.go(p, r, gripper, hold);
+        if let Some(w) = self.plan.last_mut() {
+            w.steps *= 2;
+        }
+    }
+
     fn set_gripper(&mut self, gripper: f32, hold: u32) {
         let (p, r) = self
             .plan
@@ -149,7 +157,7 @@ impl Scripted {
             let keep = self.plan.last().map(|w| w.rotation).unwrap_or(self.from.1);
             self.go(Vector::new(cur.x, cur.y, z), keep, gripper, 0);
         }
-        self.go(Vector::new(p.x, p.y, z), r, gripper, 2);
+        self.go(Vector::new(p.x, p.y, z), r, gripper, 6);
         self.go(p, r, gripper, 3);
     }
 
@@ -159,7 +167,7 @@ impl Scripted {
         let r = down(yaw, 0.0);
         self.approach(Vector::new(c.x, c.y, c.z + 0.10), r, OPEN);
         let at = Vector::new(c.x, c.y, c.z + 0.004);
-        self.go(at, r, OPEN, 3);
+        self.go_slow(at, r, OPEN, 4);
         self.set_gripper(CLOSE, 6);
         at
     }
@@ -184,11 +192,13 @@ impl Scripted {
 
     fn plan_task(&mut self, world: &World, check: &Check) {
         let yaw0 = Scripted::tcp_yaw(world);
-        // A subtask can end with the hand still closed on a block (a rotate or a push counts
-        // once the block rests). Unless this task needs a carried block, let go first.
+        // A subtask can end with the hand still on something: closed on a block (a rotate or a
+        // push counts once the block rests), on the switch knob, on a handle. Unless this task
+        // needs the carried block, let go and back off first.
         let keeps_block = matches!(check, Check::Place { .. } | Check::Stack { .. } | Check::MovePart { .. });
         let carried = Scripted::carried_block(world).is_some();
-        if Scripted::held_block(world).is_some() && !(keeps_block && carried) {
+        let touching = !world.snapshot().robot_contacts.is_empty();
+        if touching && !(keeps_block && carried) {
             self.set_gripper(OPEN, 5);
             let (p, r) = self.plan.last().map(|w| (w.position, w.rotation)).unwrap_or(self.from);
             self.go(p + Vector::new(0.0, 0.0, 0.06), r, OPEN, 0);
