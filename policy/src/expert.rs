@@ -301,12 +301,31 @@ impl Scripted {
                 } else {
                     let e = world.scene.eval.as_ref();
                     let door_left = world.scene_obs()[0] > 0.5 * world.part_ranges()[0][1];
-                    let p = match (e, door_left) {
-                        (Some(e), true) => e.slider_right,
-                        (Some(e), false) => e.slider_left,
-                        (None, _) => [0.0, 0.09, 0.46],
+                    let (name, p) = match (e, door_left) {
+                        (Some(e), true) => ("slider_right", e.slider_right),
+                        (Some(e), false) => ("slider_left", e.slider_left),
+                        (None, _) => ("", [0.0, 0.09, 0.46]),
                     };
-                    Vector::new(p[0], p[1], p[2] + 0.008)
+                    // The open compartment may hold a block already: take the spot along it
+                    // farthest from the others.
+                    let others: Vec<f32> = (0..world.num_blocks())
+                        .filter(|&i| Some(i) != held)
+                        .map(|i| world.block_pose(i).translation)
+                        .filter(|b| b.y > 0.02 && b.z > 0.44)
+                        .map(|b| b.x)
+                        .collect();
+                    let mut x = p[0];
+                    if let (Some(b), false) = (world.scene.surfaces.get(name), others.is_empty()) {
+                        let clear = |x: f32| others.iter().map(|o| (x - o).abs()).fold(f32::MAX, f32::min);
+                        let mut c = b.min[0] - 0.03;
+                        while c <= b.max[0] + 0.0301 {
+                            if clear(c) > clear(x) + 1e-4 {
+                                x = c;
+                            }
+                            c += 0.01;
+                        }
+                    }
+                    Vector::new(x, p[1], p[2] + 0.008)
                 };
                 let target = Vector::new(dest.x, dest.y, dest.z + below);
                 self.approach(target + Vector::new(0.0, 0.0, 0.06), down(yaw, 0.0), CLOSE);
@@ -373,7 +392,7 @@ impl Scripted {
                 self.go(start, r, CLOSE, 2);
                 // Push to just short of the threshold, then back off: the door coasts past it
                 // untouched (4 N of friction on 1.5 kg).
-                let end = start - Vector::new(side * (delta.abs() + 0.01), 0.0, 0.0);
+                let end = start - Vector::new(side * (delta.abs() - 0.004), 0.0, 0.0);
                 self.go(end, r, CLOSE, 0);
                 self.go(end + Vector::new(side * 0.03, -0.04, 0.10), r, CLOSE, 30);
             }
