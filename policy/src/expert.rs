@@ -157,6 +157,16 @@ impl Scripted {
             let keep = self.plan.last().map(|w| w.rotation).unwrap_or(self.from.1);
             self.go(Vector::new(cur.x, cur.y, z), keep, gripper, 0);
         }
+        // Cross in front of the cabinet, not over it: the door's top edge is higher than the
+        // fingers at travel height.
+        const FRONT_Y: f32 = -0.06;
+        let (cur, _) = self.plan.last().map(|w| (w.position, w.rotation)).unwrap_or(self.from);
+        if (cur.x - p.x).abs() > 0.05 && (cur.y > FRONT_Y || p.y > FRONT_Y) {
+            if cur.y > FRONT_Y {
+                self.go(Vector::new(cur.x, FRONT_Y, z), r, gripper, 0);
+            }
+            self.go(Vector::new(p.x, FRONT_Y.min(p.y), z), r, gripper, 0);
+        }
         self.go(Vector::new(p.x, p.y, z), r, gripper, 6);
         self.go(p, r, gripper, 3);
     }
