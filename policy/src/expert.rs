@@ -160,7 +160,11 @@ impl Scripted {
         // Cross in front of the cabinet, not over it: the door's top edge is higher than the
         // fingers at travel height.
         const FRONT_Y: f32 = -0.06;
-        let (cur, _) = self.plan.last().map(|w| (w.position, w.rotation)).unwrap_or(self.from);
+        let (cur, _) = self
+            .plan
+            .last()
+            .map(|w| (w.position, w.rotation))
+            .unwrap_or(self.from);
         if (cur.x - p.x).abs() > 0.05 && (cur.y > FRONT_Y || p.y > FRONT_Y) {
             if cur.y > FRONT_Y {
                 self.go(Vector::new(cur.x, FRONT_Y, z), r, gripper, 0);
@@ -197,7 +201,12 @@ impl Scripted {
     /// A block the hand holds in the air (touching nothing but the robot).
     fn carried_block(world: &World) -> Option<usize> {
         let snap = world.snapshot();
-        Scripted::held_block(world).filter(|&i| snap.blocks[i].contacts.iter().all(|c| c.body == playtable_sim::BodyRef::Robot))
+        Scripted::held_block(world).filter(|&i| {
+            snap.blocks[i]
+                .contacts
+                .iter()
+                .all(|c| c.body == playtable_sim::BodyRef::Robot)
+        })
     }
 
     fn plan_task(&mut self, world: &World, check: &Check) {
@@ -205,12 +214,19 @@ impl Scripted {
         // A subtask can end with the hand still on something: closed on a block (a rotate or a
         // push counts once the block rests), on the switch knob, on a handle. Unless this task
         // needs the carried block, let go and back off first.
-        let keeps_block = matches!(check, Check::Place { .. } | Check::Stack { .. } | Check::MovePart { .. });
+        let keeps_block = matches!(
+            check,
+            Check::Place { .. } | Check::Stack { .. } | Check::MovePart { .. }
+        );
         let carried = Scripted::carried_block(world).is_some();
         let touching = !world.snapshot().robot_contacts.is_empty();
         if touching && !(keeps_block && carried) {
             self.set_gripper(OPEN, 5);
-            let (p, r) = self.plan.last().map(|w| (w.position, w.rotation)).unwrap_or(self.from);
+            let (p, r) = self
+                .plan
+                .last()
+                .map(|w| (w.position, w.rotation))
+                .unwrap_or(self.from);
             self.go(p + Vector::new(0.0, 0.0, 0.06), r, OPEN, 0);
         }
         let frame = |name: &str| {
@@ -325,8 +341,17 @@ impl Scripted {
                         .map(|b| b.x)
                         .collect();
                     let mut x = p[0];
-                    if let (Some(b), false) = (world.scene.surfaces.get(name), others.is_empty()) {
-                        let clear = |x: f32| others.iter().map(|o| (x - o).abs()).fold(f32::MAX, f32::min);
+                    if let Some(b) = world.scene.surfaces.get(name) {
+                        // The door may cover part of the compartment (its plate spans ±0.14 m
+                        // around the handle).
+                        let door_x = frame("door_handle").x;
+                        let clear = |x: f32| {
+                            let to_blocks = others
+                                .iter()
+                                .map(|o| (x - o).abs())
+                                .fold(f32::MAX, f32::min);
+                            to_blocks.min((x - door_x).abs() - 0.14)
+                        };
                         let mut c = b.min[0] - 0.03;
                         while c <= b.max[0] + 0.0301 {
                             if clear(c) > clear(x) + 1e-4 {
@@ -378,14 +403,21 @@ impl Scripted {
                 self.set_gripper(OPEN, 8);
                 self.go(p + Vector::new(0.0, 0.0, 0.10), down(yaw0, 0.0), OPEN, 30);
             }
-            Check::MovePart { part: Part::Drawer, delta } => {
+            Check::MovePart {
+                part: Part::Drawer,
+                delta,
+            } => {
                 // Hook the closed hand behind the handle bar (opening) or in front of it
                 // (closing), move it fast past the threshold, then lift away: the drawer coasts
                 // on while nothing touches it, so the next subtask starts with a free hand.
                 let h = frame("drawer_handle");
                 let r = down(0.0, 0.0);
                 let q = world.scene_obs()[1];
-                let (side, travel) = if *delta > 0.0 { (1.0, delta + 0.035) } else { (-1.0, (-delta + 0.035).min(q + 0.01)) };
+                let (side, travel) = if *delta > 0.0 {
+                    (1.0, delta + 0.035)
+                } else {
+                    (-1.0, (-delta + 0.035).min(q + 0.01))
+                };
                 let hook = Vector::new(h.x, h.y + side * 0.035, h.z + 0.002);
                 self.approach(hook + Vector::new(0.0, 0.0, 0.10), r, CLOSE);
                 self.go(hook, r, CLOSE, 2);
@@ -393,7 +425,10 @@ impl Scripted {
                 self.go(pulled, r, CLOSE, 0);
                 self.go(pulled + Vector::new(0.0, 0.0, 0.12), r, CLOSE, 30);
             }
-            Check::MovePart { part: Part::Door, delta } => {
+            Check::MovePart {
+                part: Part::Door,
+                delta,
+            } => {
                 let h = frame("door_handle");
                 let r = down(std::f32::consts::FRAC_PI_2, 0.0);
                 let side = if *delta > 0.0 { 1.0 } else { -1.0 };
@@ -402,7 +437,21 @@ impl Scripted {
                 self.go(start, r, CLOSE, 2);
                 // Push to just short of the threshold, then back off: the door coasts past it
                 // untouched (4 N of friction on 1.5 kg).
-                let end = start - Vector::new(side * (delta.abs() - 0.004), 0.0, 0.0);
+                // Carrying a block (a place may follow, which needs a hand touching nothing but
+                // the block): stop at the threshold and back off. Otherwise push the door all
+                // the way, so the compartment is fully open for the next grasp.
+                let travel = if Scripted::carried_block(world).is_some() {
+                    delta.abs() - 0.004
+                } else {
+                    let q = world.scene_obs()[0];
+                    let [lo, hi] = world.part_ranges()[0];
+                    if *delta > 0.0 {
+                        hi - q
+                    } else {
+                        q - lo
+                    }
+                };
+                let end = start - Vector::new(side * travel, 0.0, 0.0);
                 self.go(end, r, CLOSE, 0);
                 self.go(end + Vector::new(side * 0.03, -0.04, 0.10), r, CLOSE, 30);
             }
