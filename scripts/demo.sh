@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
-# The main job, as far as it exists today: build playtable, describe scene D, run a short
-# scripted rollout on it and time the control step.
+# The main job: build playtable, then evaluate the scripted expert on CALVIN's long-horizon
+# protocol in scene D (100 chains here; `--chains 1000` is the full benchmark) and print the table.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup.sh
 cargo build --release --locked
 bin=target/release/playtable
-"$bin" info --scene D
-"$bin" rollout --scene D --actions examples/actions/demo.jsonl --out target/demo_rollout.jsonl
-echo "wrote target/demo_rollout.jsonl ($(wc -l < target/demo_rollout.jsonl) steps)"
-"$bin" bench --scene D --steps 2000
+out=target/demo_eval
+rm -rf "$out"
+"$bin" eval --scene D --policy scripted --chains "${CHAINS:-100}" --out "$out"
+echo "results: $out/results.json, per chain: $out/chains.jsonl"

@@ -1,60 +1,12 @@
 //! Rendering scene D: depth against analytic geometry, colours where projection says,
 //! golden images, determinism. Runs on the software adapter where there is no GPU.
 
-// The state vectors keep the spec's digits as published.
-#![allow(clippy::excessive_precision)]
-
+use playtable::sim::chains::{EVAL_ROBOT_OBS, FIRST_EVAL_SCENE_OBS};
 use std::path::PathBuf;
 
 use playtable::env::{camera_specs, CameraImage, Env};
 use playtable::render::CameraSpec;
 use playtable::sim::Scene;
-
-const EVAL_ROBOT_OBS: [f32; 15] = [
-    0.02586889,
-    -0.2313129,
-    0.5712808,
-    3.09045411,
-    -0.02908596,
-    1.50013585,
-    0.07999963,
-    -1.21779124,
-    1.03987629,
-    2.11978254,
-    -2.34205014,
-    -0.87015899,
-    1.64119093,
-    0.55344928,
-    1.0,
-];
-
-/// The first state of CALVIN's published chain list (spec 6.5).
-const FIRST_EVAL_SCENE_OBS: [f32; 24] = [
-    0.28,
-    0.22,
-    0.0,
-    0.088,
-    1.0,
-    1.0,
-    -0.24085166,
-    0.09240447,
-    0.46099001,
-    0.0,
-    0.0,
-    1.88594101,
-    0.22999541,
-    -0.11999514,
-    0.45999001,
-    0.0,
-    0.0,
-    1.48814344,
-    0.07034163,
-    0.09240447,
-    0.46099001,
-    0.0,
-    0.0,
-    1.46839869,
-];
 
 fn env(scene_obs: &[f32]) -> Env {
     let mut env =

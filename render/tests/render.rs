@@ -68,10 +68,22 @@ fn depth_and_colour_where_geometry_says() {
     let (sx, sy) = (p[0] as usize, p[1] as usize);
     assert!(sx < cx, "sphere column {sx}");
     let sd = f.depth[sy * 64 + sx];
+    // Analytic: the ray through that pixel's centre meets the sphere (radius 0.1) at depth t·1
+    // along +x (the optical axis), where the camera frame is x right = -y world, y up = z.
+    let k = cams[0].intrinsics();
+    let (u, v) = (
+        (sx as f32 + 0.5 - k.cx) / k.fx,
+        -((sy as f32 + 0.5 - k.cy) / k.fy),
+    );
+    let dir = [1.0f32, -u, v];
+    let (c, r) = ([3.0f32, 0.5, 0.0], 0.1f32);
+    let b = dir.iter().zip(&c).map(|(d, c)| d * c).sum::<f32>();
+    let a = dir.iter().map(|d| d * d).sum::<f32>();
+    let cc = c.iter().map(|c| c * c).sum::<f32>() - r * r;
+    let t = (b - (b * b - a * cc).sqrt()) / a;
     assert!(
-        (sd - (depth - 0.1)).abs() < 0.01,
-        "sphere depth {sd} vs {}",
-        depth - 0.1
+        (sd - t).abs() < 0.005,
+        "sphere depth {sd} vs analytic {t} (centre depth {depth})"
     );
     let spx = &f.rgb[(sy * 64 + sx) * 3..(sy * 64 + sx) * 3 + 3];
     assert!(spx[2] > 100 && spx[0] < 30, "sphere colour {spx:?}");

@@ -294,6 +294,56 @@ impl fmt::Display for SymState {
     }
 }
 
+/// CALVIN's eval reset `robot_obs` (spec 6.5): the neutral TCP, width and joints, gripper open.
+#[allow(clippy::excessive_precision)]
+pub const EVAL_ROBOT_OBS: [f32; 15] = [
+    0.02586889,
+    -0.2313129,
+    0.5712808,
+    3.09045411,
+    -0.02908596,
+    1.50013585,
+    0.07999963,
+    -1.21779124,
+    1.03987629,
+    2.11978254,
+    -2.34205014,
+    -0.87015899,
+    1.64119093,
+    0.55344928,
+    1.0,
+];
+
+/// The `scene_obs` of the first chain of CALVIN's published list (spec 6.5): door left, drawer
+/// open, both lights on, red and pink on the shelf, blue on the desk top.
+#[allow(clippy::excessive_precision)]
+pub const FIRST_EVAL_SCENE_OBS: [f32; 24] = [
+    0.28,
+    0.22,
+    0.0,
+    0.088,
+    1.0,
+    1.0,
+    -0.24085166,
+    0.09240447,
+    0.46099001,
+    0.0,
+    0.0,
+    1.88594101,
+    0.22999541,
+    -0.11999514,
+    0.45999001,
+    0.0,
+    0.0,
+    1.48814344,
+    0.07034163,
+    0.09240447,
+    0.46099001,
+    0.0,
+    0.0,
+    1.46839869,
+];
+
 /// One evaluation chain: an initial state and five tasks.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Chain {

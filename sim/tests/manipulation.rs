@@ -4,28 +4,11 @@
 #![allow(clippy::excessive_precision)]
 //! block, open the drawer, push the door, press the button, push the switch.
 
+use playtable_sim::chains::EVAL_ROBOT_OBS;
 use playtable_sim::math::quat_from_euler;
 use playtable_sim::{Action, Orientation, Scene, World};
 use rapier3d::math::Rotation;
 use std::f32::consts::{FRAC_PI_2, PI};
-
-const EVAL_ROBOT_OBS: [f32; 15] = [
-    0.02586889,
-    -0.2313129,
-    0.5712808,
-    3.09045411,
-    -0.02908596,
-    1.50013585,
-    0.07999963,
-    -1.21779124,
-    1.03987629,
-    2.11978254,
-    -2.34205014,
-    -0.87015899,
-    1.64119093,
-    0.55344928,
-    1.0,
-];
 
 /// Scene D with red at T0, blue at T1 (both yaw π/2), pink in slider_left; parts at 0.
 fn world() -> World {

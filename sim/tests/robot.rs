@@ -1,39 +1,19 @@
 //! The robot against CALVIN's numbers: neutral FK, relative actions.
 
-// The state vectors keep the spec's digits as published.
-#![allow(clippy::excessive_precision)]
-
+use playtable_sim::chains::EVAL_ROBOT_OBS;
 use playtable_sim::{Action, Scene, World};
 
 fn world() -> World {
     World::new(&Scene::load("D").expect("bundled scene D")).expect("world D")
 }
 
-/// CALVIN's eval reset vector (spec 6.5).
-pub const EVAL_ROBOT_OBS: [f32; 15] = [
-    0.02586889,
-    -0.2313129,
-    0.5712808,
-    3.09045411,
-    -0.02908596,
-    1.50013585,
-    0.07999963,
-    -1.21779124,
-    1.03987629,
-    2.11978254,
-    -2.34205014,
-    -0.87015899,
-    1.64119093,
-    0.55344928,
-    1.0,
-];
-
 #[test]
 fn neutral_tcp_matches_calvin() {
     let w = world();
     let o = w.robot_obs();
-    let want_pos = [0.02586889, -0.2313129, 0.5712808];
-    let want_euler = [3.09045411, -0.02908596, 1.50013585];
+    // CALVIN's neutral TCP pose (spec 2.2), as its eval reset vector states it.
+    let want_pos = &EVAL_ROBOT_OBS[0..3];
+    let want_euler = &EVAL_ROBOT_OBS[3..6];
     for k in 0..3 {
         assert!(
             (o[k] - want_pos[k]).abs() < 1e-3,
