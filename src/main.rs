@@ -63,35 +63,13 @@ enum Command {
         #[arg(long)]
         render: bool,
     },
-    /// Score a policy on CALVIN's long-horizon protocol.
+    /// Score a policy on CALVIN's long-horizon protocol (`eval merge DIR...` combines shards).
+    #[command(args_conflicts_with_subcommands = true)]
     Eval {
-        /// Bundled scene name or path.
-        #[arg(long, default_value = "D")]
-        scene: String,
-        /// Built-in policy: scripted, noop, random.
-        #[arg(long, default_value = "scripted")]
-        policy: String,
-        /// Number of chains.
-        #[arg(long, default_value_t = 1000)]
-        chains: usize,
-        /// Seed of the chain list (and of seeded policies).
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// A chain list in CALVIN's published format instead of a generated one.
-        #[arg(long)]
-        sequences: Option<PathBuf>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Run only shard I of N: chains whose index % N == I.
-        #[arg(long, value_parser = parse_shard)]
-        shard: Option<(usize, usize)>,
-        /// Render the cameras: when the policy needs images, always, or never.
-        #[arg(long, value_enum, default_value = "auto")]
-        render: playtable::run::RenderMode,
-        /// Output folder: chains.jsonl, results.json, run.json.
-        #[arg(long)]
-        out: PathBuf,
+        #[command(subcommand)]
+        merge: Option<EvalCommand>,
+        #[command(flatten)]
+        args: EvalArgs,
     },
     /// The task table, and why each task does or does not count as done between two states.
     Tasks {
@@ -116,6 +94,51 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Output folder (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+/// The options of `playtable eval`.
+#[derive(clap::Args)]
+struct EvalArgs {
+    /// Bundled scene name or path.
+    #[arg(long, default_value = "D")]
+    scene: String,
+    /// Built-in policy: scripted, noop, random.
+    #[arg(long, default_value = "scripted")]
+    policy: String,
+    /// Number of chains.
+    #[arg(long, default_value_t = 1000)]
+    chains: usize,
+    /// Seed of the chain list (and of seeded policies).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// A chain list in CALVIN's published format instead of a generated one.
+    #[arg(long)]
+    sequences: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Run only shard I of N: chains whose index % N == I.
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
+    /// Render the cameras: when the policy needs images, always, or never.
+    #[arg(long, value_enum, default_value = "auto")]
+    render: playtable::run::RenderMode,
+    /// Output folder: chains.jsonl, results.json, run.json.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum EvalCommand {
+    /// Combine the outputs of `--shard I/N` runs into one report.
+    Merge {
+        /// The shard output folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where the merged chains.jsonl and results.json go.
         #[arg(long)]
         out: PathBuf,
     },
@@ -196,22 +219,33 @@ fn run(cli: Cli) -> Result<()> {
                 },
         } => tasks_explain(&scene, &start, &end, json),
         Command::Eval {
-            scene,
-            policy,
-            chains,
-            seed,
-            sequences,
-            jobs,
-            shard,
-            render,
-            out,
+            merge: Some(EvalCommand::Merge { dirs, out }),
+            ..
         } => {
+            let report = playtable::run::merge(&dirs, &out)?;
+            playtable::run::print_table(&report);
+            Ok(())
+        }
+        Command::Eval { merge: None, args } => {
+            let EvalArgs {
+                scene,
+                policy,
+                chains,
+                seed,
+                sequences,
+                jobs,
+                shard,
+                render,
+                out,
+            } = args;
+            let out = out.context("--out DIR is required")?;
             let scene = Scene::load(&scene).with_context(|| format!("loading scene `{scene}`"))?;
             let jobs = jobs.unwrap_or_else(|| {
                 std::thread::available_parallelism()
                     .map(|n| n.get())
                     .unwrap_or(1)
             });
+            let progress = std::io::IsTerminal::is_terminal(&std::io::stderr());
             let opts = playtable::run::EvalOptions {
                 scene,
                 policy,
@@ -222,7 +256,7 @@ fn run(cli: Cli) -> Result<()> {
                 shard,
                 render,
                 out,
-                progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+                progress,
             };
             let report = playtable::run::eval(&opts)?;
             playtable::run::print_table(&report);

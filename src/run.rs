@@ -348,3 +348,104 @@ pub fn print_table(report: &serde_json::Value) {
         report["steps_per_second"].as_f64().unwrap_or(0.0)
     );
 }
+
+/// Combines the outputs of the shards of one run into one report in `out`. Refuses shards of
+/// different runs (scene content, policy, seed, chain list, rendering) and incomplete sets.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<serde_json::Value> {
+    let mut ids: Vec<RunId> = Vec::new();
+    let mut results: Vec<ChainResult> = Vec::new();
+    for d in dirs {
+        let p = d.join("run.json");
+        let text =
+            std::fs::read_to_string(&p).with_context(|| format!("{}: cannot read", p.display()))?;
+        let id: RunId = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a playtable run", p.display()))?;
+        let chains = d.join("chains.jsonl");
+        if !chains.exists() || !d.join("results.json").exists() {
+            bail!(
+                "{}: the run is not finished (no chains.jsonl / results.json)",
+                d.display()
+            );
+        }
+        results.extend(read_progress(&chains));
+        ids.push(id);
+    }
+    let Some(first) = ids.first().cloned() else {
+        bail!("nothing to merge: name the shard folders")
+    };
+    for (d, id) in dirs.iter().zip(&ids) {
+        let same = RunId {
+            shard: first.shard,
+            ..id.clone()
+        } == first;
+        if !same {
+            bail!(
+                "{} is from a different run than {} (scene hash {} vs {}, policy {} vs {}, seed {} vs {}, chain list {} vs {})",
+                d.display(),
+                dirs[0].display(),
+                id.scene_hash,
+                first.scene_hash,
+                id.policy,
+                first.policy,
+                id.seed,
+                first.seed,
+                id.chain_list_hash,
+                first.chain_list_hash
+            );
+        }
+    }
+    let mut shards: Vec<(usize, usize)> = ids.iter().filter_map(|i| i.shard).collect();
+    shards.sort_unstable();
+    shards.dedup();
+    if let Some(&(_, n)) = shards.first() {
+        let want: Vec<(usize, usize)> = (0..n).map(|i| (i, n)).collect();
+        if shards != want || ids.len() != n {
+            bail!(
+                "expected shards 0..{n} of {n} exactly once each, got {:?}",
+                ids.iter().map(|i| i.shard).collect::<Vec<_>>()
+            );
+        }
+    }
+    results.sort_by_key(|r| r.index);
+    let before = results.len();
+    results.dedup_by_key(|r| r.index);
+    if results.len() != before || results.len() != first.chains {
+        bail!(
+            "the shards hold {} chains ({} distinct) of the run's {}",
+            before,
+            results.len(),
+            first.chains
+        );
+    }
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("{}: cannot create folder", out.display()))?;
+    let id = RunId {
+        shard: None,
+        ..first
+    };
+    write_atomically(&out.join("run.json"), |w| {
+        Ok(serde_json::to_writer_pretty(w, &id)?)
+    })?;
+    write_atomically(&out.join("chains.jsonl"), |w| {
+        for r in &results {
+            writeln!(w, "{}", serde_json::to_string(r)?)?;
+        }
+        Ok(())
+    })?;
+    let mut wall = 0.0;
+    let mut renderer = None;
+    for d in dirs {
+        let r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("results.json"))?)?;
+        wall += r["wall_seconds"].as_f64().unwrap_or(0.0);
+        if renderer.is_none() {
+            renderer = r["renderer"].as_str().map(String::from);
+        }
+    }
+    let s = score(&results);
+    let report = results_json(&id, &s, wall, s.steps, renderer);
+    write_atomically(&out.join("results.json"), |w| {
+        Ok(serde_json::to_writer_pretty(w, &report)?)
+    })?;
+    Ok(report)
+}

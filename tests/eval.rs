@@ -134,6 +134,95 @@ fn a_run_resumes_and_refuses_another_runs_folder() {
 }
 
 #[test]
+fn three_shards_merge_into_the_unsharded_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_string_lossy().into_owned();
+    let o = playtable(&[
+        "eval",
+        "--policy",
+        "scripted",
+        "--chains",
+        "4",
+        "--out",
+        &p("whole"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for i in 0..3 {
+        let shard = format!("{i}/3");
+        let o = playtable(&[
+            "eval",
+            "--policy",
+            "scripted",
+            "--chains",
+            "4",
+            "--shard",
+            &shard,
+            "--out",
+            &p(&format!("s{i}")),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let o = playtable(&[
+        "eval",
+        "merge",
+        &p("s0"),
+        &p("s1"),
+        &p("s2"),
+        "--out",
+        &p("merged"),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |d: &str, f: &str| std::fs::read_to_string(dir.path().join(d).join(f)).unwrap();
+    assert_eq!(
+        read("merged", "chains.jsonl"),
+        read("whole", "chains.jsonl"),
+        "merged chains differ"
+    );
+    let strip = |d: &str| {
+        let mut v: serde_json::Value = serde_json::from_str(&read(d, "results.json")).unwrap();
+        for k in ["wall_seconds", "steps_per_second"] {
+            v.as_object_mut().unwrap().remove(k);
+        }
+        v
+    };
+    assert_eq!(strip("merged"), strip("whole"), "merged results differ");
+    // Missing a shard, or a shard of another run, is refused.
+    let o = playtable(&["eval", "merge", &p("s0"), &p("s1"), "--out", &p("bad")]);
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("expected shards 0..3"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let o = playtable(&[
+        "eval",
+        "--policy",
+        "noop",
+        "--chains",
+        "4",
+        "--shard",
+        "2/3",
+        "--out",
+        &p("other"),
+    ]);
+    assert!(o.status.success());
+    let o = playtable(&[
+        "eval",
+        "merge",
+        &p("s0"),
+        &p("s1"),
+        &p("other"),
+        "--out",
+        &p("bad2"),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("is from a different run"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+#[test]
 fn shards_cover_the_list() {
     let dir = tempfile::tempdir().unwrap();
     let mut indices = Vec::new();
