@@ -34,15 +34,8 @@ enum Command {
     },
     /// Run an action file and write one JSON line per control step.
     Rollout {
-        /// Bundled scene name or path.
-        #[arg(long, default_value = "D")]
-        scene: String,
-        /// Reset file {"robot_obs": [...15], "scene_obs": [...24]}; default: a seeded random layout.
-        #[arg(long)]
-        reset: Option<PathBuf>,
-        /// Seed of the random layout when no reset file is given.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
+        #[command(flatten)]
+        state: StartArgs,
         /// Action file: JSON lines, each [7 numbers] or {"type": ..., "action": [...]}.
         #[arg(long)]
         actions: PathBuf,
@@ -84,19 +77,26 @@ enum Command {
     },
     /// Render every camera of a scene: PNG colour, .npy depth, 16-bit PNG depth, cameras.json.
     Render {
-        /// Bundled scene name or path.
-        #[arg(long, default_value = "D")]
-        scene: String,
-        /// Reset file {"robot_obs": [...15], "scene_obs": [...24]}; default: a seeded random layout.
-        #[arg(long)]
-        reset: Option<PathBuf>,
-        /// Seed of the random layout when no reset file is given.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
+        #[command(flatten)]
+        state: StartArgs,
         /// Output folder (created if missing).
         #[arg(long)]
         out: PathBuf,
     },
+}
+
+/// Which scene, and the state to start from.
+#[derive(clap::Args)]
+struct StartArgs {
+    /// Bundled scene name (A, B, C, D) or path to a scene .toml file.
+    #[arg(long, default_value = "D")]
+    scene: String,
+    /// Reset file {"robot_obs": [...15], "scene_obs": [...24]}; default: a seeded random layout.
+    #[arg(long)]
+    reset: Option<PathBuf>,
+    /// Seed of the random layout when no reset file is given.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
 }
 
 /// The options of `playtable eval`.
@@ -194,12 +194,10 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info { scene, json } => info(&scene, json),
         Command::Rollout {
-            scene,
-            reset,
-            seed,
+            state,
             actions,
             out,
-        } => rollout(&scene, reset.as_deref(), seed, &actions, out.as_deref()),
+        } => rollout(&state, &actions, out.as_deref()),
         Command::Bench {
             scene,
             steps,
@@ -262,12 +260,7 @@ fn run(cli: Cli) -> Result<()> {
             playtable::run::print_table(&report);
             Ok(())
         }
-        Command::Render {
-            scene,
-            reset,
-            seed,
-            out,
-        } => render(&scene, reset.as_deref(), seed, &out),
+        Command::Render { state, out } => render(&state, &out),
     }
 }
 
@@ -348,16 +341,10 @@ fn info(spec: &str, as_json: bool) -> Result<()> {
     Ok(())
 }
 
-fn rollout(
-    spec: &str,
-    reset: Option<&Path>,
-    seed: u64,
-    actions: &Path,
-    out: Option<&Path>,
-) -> Result<()> {
+fn rollout(start: &StartArgs, actions: &Path, out: Option<&Path>) -> Result<()> {
     let actions = files::read_actions(actions)?;
-    let mut world = load_world(spec)?;
-    reset_world(&mut world, reset, seed)?;
+    let mut world = load_world(&start.scene)?;
+    reset_world(&mut world, start.reset.as_deref(), start.seed)?;
     match out {
         Some(path) => {
             files::write_atomically(path, |w| playtable::rollout::run(&mut world, &actions, w))
@@ -500,9 +487,9 @@ fn doctor(spec: &str) -> Result<()> {
     Ok(())
 }
 
-fn render(spec: &str, reset: Option<&Path>, seed: u64, out: &Path) -> Result<()> {
-    let mut env = load_env(spec, true)?;
-    reset_world(&mut env.world, reset, seed)?;
+fn render(start: &StartArgs, out: &Path) -> Result<()> {
+    let mut env = load_env(&start.scene, true)?;
+    reset_world(&mut env.world, start.reset.as_deref(), start.seed)?;
     let images = env.render()?;
     std::fs::create_dir_all(out)
         .with_context(|| format!("{}: cannot create folder", out.display()))?;

@@ -24,13 +24,32 @@ fn world() -> World {
 /// Moves the TCP target in a straight line to `to` over `steps` control steps, then holds it
 /// for `settle` steps.
 fn move_to(w: &mut World, to: [f32; 3], yaw: f32, gripper: f32, steps: usize, settle: usize) {
+    move_oriented(
+        w,
+        to,
+        Orientation::Euler([PI, 0.0, yaw]),
+        gripper,
+        steps,
+        settle,
+    );
+}
+
+/// `move_to` with any orientation.
+fn move_oriented(
+    w: &mut World,
+    to: [f32; 3],
+    orientation: Orientation,
+    gripper: f32,
+    steps: usize,
+    settle: usize,
+) {
     let from = w.robot.target_position.to_array();
     for i in 1..=steps + settle {
         let t = (i.min(steps) as f32) / steps as f32;
         let p = [0, 1, 2].map(|k| from[k] + (to[k] - from[k]) * t);
         w.step(&Action::CartesianAbs {
             position: p,
-            orientation: Orientation::Euler([PI, 0.0, yaw]),
+            orientation,
             gripper,
         });
     }
@@ -154,16 +173,7 @@ fn push_the_switch_up_turns_the_bulb_on() {
     let tilted = Rotation::from_rotation_x(0.6) * quat_from_euler([PI, 0.0, FRAC_PI_2]);
     let o = Orientation::Quaternion(tilted.to_array());
     let go = |w: &mut World, to: [f32; 3], gripper: f32, steps: usize, settle: usize| {
-        let from = w.robot.target_position.to_array();
-        for i in 1..=steps + settle {
-            let t = (i.min(steps) as f32) / steps as f32;
-            let p = [0, 1, 2].map(|k| from[k] + (to[k] - from[k]) * t);
-            w.step(&Action::CartesianAbs {
-                position: p,
-                orientation: o,
-                gripper,
-            });
-        }
+        move_oriented(w, to, o, gripper, steps, settle)
     };
     // The knob stands on the lever's end nearer the robot: (0.255, 0.041) in scene D.
     let (x, y, z) = (0.255, 0.041, 0.55);
