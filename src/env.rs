@@ -14,6 +14,9 @@ pub enum EnvError {
     /// The renderer failed.
     #[error(transparent)]
     Render(#[from] playtable_render::RenderError),
+    /// A recording could not be written or read.
+    #[error(transparent)]
+    Record(#[from] crate::record::RecordError),
     /// Rendering was asked of an environment built without a renderer.
     #[error("this environment was built without a renderer")]
     NoRenderer,
@@ -50,24 +53,44 @@ impl Env {
         self.renderer.as_ref()
     }
 
+    /// The renderer, mutably, if any.
+    pub fn renderer_mut(&mut self) -> Option<&mut Renderer> {
+        self.renderer.as_mut()
+    }
+
     /// The scene's cameras at the current state, static ones first, in name order.
     pub fn cameras(&self) -> Result<Vec<(String, CameraSpec)>, EnvError> {
         camera_specs(&self.world)
     }
 
+    /// Renders every camera of the scene when the environment has a renderer; nothing when not.
+    pub fn camera_images(&mut self) -> Result<Vec<CameraImage>, EnvError> {
+        render_cameras(&self.world, self.renderer.as_mut())
+    }
+
     /// Renders every camera of the scene.
     pub fn render(&mut self) -> Result<Vec<CameraImage>, EnvError> {
-        let cams = camera_specs(&self.world)?;
-        let items = items(&self.world);
         let renderer = self.renderer.as_mut().ok_or(EnvError::NoRenderer)?;
-        let specs: Vec<CameraSpec> = cams.iter().map(|(_, s)| *s).collect();
-        let frames = renderer.render(&items, &specs)?;
-        Ok(cams
-            .into_iter()
-            .zip(frames)
-            .map(|((name, spec), frame)| CameraImage { name, spec, frame })
-            .collect())
+        render_cameras(&self.world, Some(renderer))
     }
+}
+
+/// Renders every camera of the world's scene; nothing without a renderer.
+pub fn render_cameras(
+    world: &World,
+    renderer: Option<&mut Renderer>,
+) -> Result<Vec<CameraImage>, EnvError> {
+    let Some(renderer) = renderer else {
+        return Ok(Vec::new());
+    };
+    let cams = camera_specs(world)?;
+    let specs: Vec<CameraSpec> = cams.iter().map(|(_, s)| *s).collect();
+    let frames = renderer.render(&items(world), &specs)?;
+    Ok(cams
+        .into_iter()
+        .zip(frames)
+        .map(|((name, spec), frame)| CameraImage { name, spec, frame })
+        .collect())
 }
 
 /// The world's visuals as renderer items.

@@ -5,12 +5,13 @@
 use std::collections::BTreeMap;
 
 use playtable_policy::{CameraObs, Observation, Policy};
+use playtable_render::Renderer;
 use playtable_sim::chains::{self, Chain, SymState};
-use playtable_sim::{Scene, TaskTable, World};
+use playtable_sim::{Action, Scene, TaskTable, World};
 use serde::{Deserialize, Serialize};
 
-use crate::env::{camera_specs, items, EnvError};
-use playtable_render::Renderer;
+use crate::env::{render_cameras, EnvError};
+use crate::record::Recorder;
 
 /// Control steps per subtask (CALVIN's EP_LEN).
 pub const EP_LEN: u32 = 360;
@@ -35,6 +36,18 @@ pub struct ChainResult {
     pub failure: Option<String>,
 }
 
+/// How a chain runs besides its policy: cameras, a recording, and actions forced from a
+/// recording (replay). The default runs the policy alone, without cameras.
+#[derive(Default)]
+pub struct ChainOptions<'a> {
+    /// Renders every camera every step, for the policy and the recorder.
+    pub renderer: Option<&'a mut Renderer>,
+    /// Writes the chain to a recording.
+    pub recorder: Option<&'a mut Recorder>,
+    /// Applied instead of the policy's actions for the first `forced.len()` control steps.
+    pub forced: &'a [Action],
+}
+
 /// Runs one chain with a fresh world, so its result does not depend on what ran before it.
 pub fn run_chain(
     scene: &Scene,
@@ -42,17 +55,16 @@ pub fn run_chain(
     index: usize,
     chain: &Chain,
     policy: &mut dyn Policy,
-    renderer: Option<&mut Renderer>,
+    opts: ChainOptions<'_>,
 ) -> Result<ChainResult, EnvError> {
+    let ChainOptions {
+        mut renderer,
+        mut recorder,
+        forced,
+    } = opts;
     let mut world = World::new(scene)?;
-    let (robot_obs, scene_obs) = chains::reset_vectors(&world, &chain.state).map_err(|m| {
-        playtable_sim::SimError::InvalidState {
-            what: "chain state",
-            message: m,
-        }
-    })?;
+    let (robot_obs, scene_obs) = chain_start(&world, chain)?;
     world.reset_from_obs(&robot_obs, &scene_obs)?;
-    let mut renderer = renderer;
     let mut result = ChainResult {
         index,
         state: chain.state,
@@ -62,47 +74,55 @@ pub fn run_chain(
         steps: Vec::new(),
         failure: None,
     };
-    for name in &chain.tasks {
+    // Control steps since the reset, over all subtasks: the recording's clock.
+    let mut t: u64 = 0;
+    let mut images = render_cameras(&world, renderer.as_deref_mut())?;
+    for (subtask, name) in chain.tasks.iter().enumerate() {
         let Some(task) = table.get(name) else { break };
         result.instructions.push(task.instruction.clone());
         policy.reset();
+        if let Some(rec) = recorder.as_deref_mut() {
+            rec.subtask(t, subtask, name, &task.instruction)?;
+        }
         let start = world.snapshot();
         let mut done = false;
         let mut used = 0;
         let mut last_reason = String::new();
         for step in 1..=EP_LEN {
-            let action = {
-                let r = world.robot_obs();
-                let s = world.scene_obs();
-                let frames = match renderer.as_deref_mut() {
-                    Some(rd) => {
-                        let cams = camera_specs(&world)?;
-                        let specs: Vec<_> = cams.iter().map(|(_, c)| *c).collect();
-                        let f = rd.render(&items(&world), &specs)?;
-                        cams.into_iter().map(|(n, _)| n).zip(f).collect::<Vec<_>>()
-                    }
-                    None => Vec::new(),
-                };
-                let views: Vec<CameraObs<'_>> = frames
-                    .iter()
-                    .map(|(n, f)| CameraObs {
-                        name: n,
-                        width: f.width,
-                        height: f.height,
-                        rgb: &f.rgb,
-                        depth: &f.depth,
-                    })
-                    .collect();
-                let obs = Observation {
-                    robot_obs: &r,
-                    scene_obs: &s,
-                    cameras: &views,
-                    world: &world,
-                };
-                policy.step(&obs, &task.instruction)
+            if let Some(rec) = recorder.as_deref_mut() {
+                rec.observation(t, &world, &images)?;
+            }
+            let action = match forced.get(t as usize) {
+                Some(a) => *a,
+                None => {
+                    let r = world.robot_obs();
+                    let s = world.scene_obs();
+                    let views: Vec<CameraObs<'_>> = images
+                        .iter()
+                        .map(|im| CameraObs {
+                            name: &im.name,
+                            width: im.frame.width,
+                            height: im.frame.height,
+                            rgb: &im.frame.rgb,
+                            depth: &im.frame.depth,
+                        })
+                        .collect();
+                    let obs = Observation {
+                        robot_obs: &r,
+                        scene_obs: &s,
+                        cameras: &views,
+                        world: &world,
+                    };
+                    policy.step(&obs, &task.instruction)
+                }
             };
+            if let Some(rec) = recorder.as_deref_mut() {
+                rec.action(t, &action)?;
+            }
             world.step(&action);
+            t += 1;
             used = step;
+            images = render_cameras(&world, renderer.as_deref_mut())?;
             match task.check.evaluate(&start, &world.snapshot()) {
                 Ok(()) => {
                     done = true;
@@ -112,13 +132,31 @@ pub fn run_chain(
             }
         }
         result.steps.push(used);
+        if let Some(rec) = recorder.as_deref_mut() {
+            let reason = (!done).then_some(last_reason.as_str());
+            rec.subtask_ended(t, subtask, name, reason)?;
+        }
         if !done {
             result.failure = Some(format!("{name}: {last_reason}"));
             break;
         }
         result.completed += 1;
     }
+    if let Some(rec) = recorder {
+        rec.observation(t, &world, &images)?;
+        rec.outcome(&result)?;
+    }
     Ok(result)
+}
+
+/// The reset vectors of a chain's initial symbolic state (spec 6.5).
+pub fn chain_start(world: &World, chain: &Chain) -> Result<([f32; 15], Vec<f32>), EnvError> {
+    chains::reset_vectors(world, &chain.state).map_err(|m| {
+        EnvError::Sim(playtable_sim::SimError::InvalidState {
+            what: "chain state",
+            message: m,
+        })
+    })
 }
 
 /// Per-task successes and attempts.
@@ -205,7 +243,14 @@ where
             .enumerate()
             .map(|(i, c)| {
                 let mut policy = make(i);
-                run_chain(scene, &table, i, c, policy.as_mut(), None)
+                run_chain(
+                    scene,
+                    &table,
+                    i,
+                    c,
+                    policy.as_mut(),
+                    ChainOptions::default(),
+                )
             })
             .collect()
     })

@@ -42,6 +42,9 @@ enum Command {
         /// Output file (JSON lines); default: standard output.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also record the rollout, with both cameras, to this MCAP file.
+        #[arg(long)]
+        record: Option<PathBuf>,
     },
     /// Time one control step (8 physics substeps + IK + observation vectors), and with
     /// `--render` also rendering both cameras and reading colour and depth back.
@@ -74,6 +77,52 @@ enum Command {
         /// Bundled scene name or path to render as the check.
         #[arg(long, default_value = "D")]
         scene: String,
+    },
+    /// Re-simulate a recording: `--verify` checks every step bit for bit (exit 3 on the first
+    /// difference); `--from STEP --policy NAME` continues the recorded chain with a policy.
+    Replay {
+        /// The recording (.mcap).
+        file: PathBuf,
+        /// Check every step's robot_obs and scene_obs against the recording.
+        #[arg(long, conflicts_with_all = ["from", "policy"])]
+        verify: bool,
+        /// Apply the recorded actions up to this control step, then let `--policy` act.
+        #[arg(long, requires = "policy")]
+        from: Option<u64>,
+        /// Built-in policy that continues from `--from`: scripted, noop, random.
+        #[arg(long, requires = "from")]
+        policy: Option<String>,
+        /// Record the continued chain to this file.
+        #[arg(long, requires = "from")]
+        record: Option<PathBuf>,
+        /// Where the recorded scene is, when not where the recording says.
+        #[arg(long)]
+        scene: Option<String>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Summarize a recording: scene, chain, instructions, per-subtask outcome and steps, channels.
+    Inspect {
+        /// The recording (.mcap).
+        file: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Export a recording's camera images, labelled with step, subtask, instruction and outcome.
+    Export {
+        /// The recording (.mcap).
+        file: PathBuf,
+        /// Write an animated GIF.
+        #[arg(long)]
+        gif: Option<PathBuf>,
+        /// Write one PNG per exported step into this folder.
+        #[arg(long)]
+        frames: Option<PathBuf>,
+        /// Export every N-th step.
+        #[arg(long, default_value_t = 1)]
+        every: usize,
     },
     /// Render every camera of a scene: PNG colour, .npy depth, 16-bit PNG depth, cameras.json.
     Render {
@@ -126,9 +175,15 @@ struct EvalArgs {
     /// Render the cameras: when the policy needs images, always, or never.
     #[arg(long, value_enum, default_value = "auto")]
     render: playtable::run::RenderMode,
-    /// Output folder: chains.jsonl, results.json, run.json.
+    /// Output folder: chains.jsonl, results.json, run.json, recordings/.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Record chains to DIR/recordings/chain_NNNN.mcap: none, the failed ones, or all.
+    #[arg(long, value_enum, default_value = "failures")]
+    record: playtable::run::RecordMode,
+    /// With `--record failures`, record at most this many (the first failed chains by index).
+    #[arg(long, default_value_t = 10)]
+    max_recordings: usize,
 }
 
 #[derive(Subcommand)]
@@ -180,10 +235,27 @@ fn main() {
         }
     }
     if let Err(e) = run(Cli::parse()) {
+        if let Some(Exit(code, message)) = e.downcast_ref::<Exit>() {
+            eprintln!("{message}");
+            std::process::exit(*code);
+        }
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
 }
+
+/// A result that is not an error of playtable's but must set the exit status (a replay that
+/// diverged: 3).
+#[derive(Debug)]
+struct Exit(i32, String);
+
+impl std::fmt::Display for Exit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.1)
+    }
+}
+
+impl std::error::Error for Exit {}
 
 fn load_world(spec: &str) -> Result<World> {
     let scene = Scene::load(spec).with_context(|| format!("loading scene `{spec}`"))?;
@@ -197,7 +269,35 @@ fn run(cli: Cli) -> Result<()> {
             state,
             actions,
             out,
-        } => rollout(&state, &actions, out.as_deref()),
+            record,
+        } => rollout(&state, &actions, out.as_deref(), record.as_deref()),
+        Command::Replay {
+            file,
+            verify,
+            from,
+            policy,
+            record,
+            scene,
+            json,
+        } => match (verify, from, policy) {
+            (true, _, _) => replay_verify(&file, scene.as_deref(), json),
+            (false, Some(from), Some(policy)) => replay_from(
+                &file,
+                scene.as_deref(),
+                from,
+                &policy,
+                record.as_deref(),
+                json,
+            ),
+            _ => anyhow::bail!("replay: give --verify, or --from STEP --policy NAME"),
+        },
+        Command::Inspect { file, json } => inspect(&file, json),
+        Command::Export {
+            file,
+            gif,
+            frames,
+            every,
+        } => export(&file, gif.as_deref(), frames.as_deref(), every),
         Command::Bench {
             scene,
             steps,
@@ -235,9 +335,13 @@ fn run(cli: Cli) -> Result<()> {
                 shard,
                 render,
                 out,
+                record,
+                max_recordings,
             } = args;
             let out = out.context("--out DIR is required")?;
-            let scene = Scene::load(&scene).with_context(|| format!("loading scene `{scene}`"))?;
+            let scene_spec = scene;
+            let scene = Scene::load(&scene_spec)
+                .with_context(|| format!("loading scene `{scene_spec}`"))?;
             let jobs = jobs.unwrap_or_else(|| {
                 std::thread::available_parallelism()
                     .map(|n| n.get())
@@ -255,6 +359,9 @@ fn run(cli: Cli) -> Result<()> {
                 render,
                 out,
                 progress,
+                record,
+                max_recordings,
+                scene_spec,
             };
             let report = playtable::run::eval(&opts)?;
             playtable::run::print_table(&report);
@@ -341,20 +448,296 @@ fn info(spec: &str, as_json: bool) -> Result<()> {
     Ok(())
 }
 
-fn rollout(start: &StartArgs, actions: &Path, out: Option<&Path>) -> Result<()> {
+fn rollout(
+    start: &StartArgs,
+    actions: &Path,
+    out: Option<&Path>,
+    record: Option<&Path>,
+) -> Result<()> {
     let actions = files::read_actions(actions)?;
-    let mut world = load_world(&start.scene)?;
-    reset_world(&mut world, start.reset.as_deref(), start.seed)?;
-    match out {
+    let mut env = load_env(&start.scene, record.is_some())?;
+    reset_world(&mut env.world, start.reset.as_deref(), start.seed)?;
+    let mut recorder = match record {
         Some(path) => {
-            files::write_atomically(path, |w| playtable::rollout::run(&mut world, &actions, w))
+            let scene = &env.world.scene;
+            let start_state = match &start.reset {
+                Some(p) => {
+                    let s = files::read_reset(p)?;
+                    playtable::record::Start::Obs {
+                        robot_obs: s.robot_obs,
+                        scene_obs: s.scene_obs,
+                    }
+                }
+                None => playtable::record::Start::Random { seed: start.seed },
+            };
+            let meta = playtable::record::RecordingMeta {
+                scene: start.scene.clone(),
+                scene_name: scene.name.clone(),
+                scene_hash: playtable::run::scene_hash(scene)?,
+                seed: start.seed,
+                start: start_state,
+                chain: None,
+                policy: "actions".into(),
+                playtable_version: env!("CARGO_PKG_VERSION").into(),
+                renderer: env.renderer().map(|r| r.identity().to_string()),
+            };
+            Some(playtable::record::Recorder::create(
+                path,
+                &meta,
+                scene.control_period(),
+            )?)
         }
+        None => None,
+    };
+    match out {
+        Some(path) => files::write_atomically(path, |w| {
+            playtable::rollout::run(&mut env, &actions, w, recorder.as_mut())
+        })?,
         None => {
             let stdout = std::io::stdout();
             let mut lock = stdout.lock();
-            playtable::rollout::run(&mut world, &actions, &mut lock)
+            playtable::rollout::run(&mut env, &actions, &mut lock, recorder.as_mut())?
         }
     }
+    if let Some(rec) = recorder {
+        let path = rec.finish()?;
+        eprintln!("recorded {}", path.display());
+    }
+    Ok(())
+}
+
+fn open_recording(file: &Path) -> Result<playtable::replay::Recording> {
+    Ok(playtable::replay::Recording::open(file)?)
+}
+
+fn replay_verify(file: &Path, scene: Option<&str>, as_json: bool) -> Result<()> {
+    let rec = open_recording(file)?;
+    let scene = rec.scene(scene)?;
+    let v = rec.verify(&scene)?;
+    if as_json {
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    }
+    match &v.divergence {
+        None => {
+            if !as_json {
+                println!(
+                    "{}: {} steps replayed, every robot_obs and scene_obs bit-identical",
+                    file.display(),
+                    v.steps
+                );
+            }
+            Ok(())
+        }
+        Some(d) => Err(Exit(3, format!("{}: replay diverges at {d}", file.display())).into()),
+    }
+}
+
+fn replay_from(
+    file: &Path,
+    scene: Option<&str>,
+    from: u64,
+    policy_name: &str,
+    record: Option<&Path>,
+    as_json: bool,
+) -> Result<()> {
+    use playtable::eval::{run_chain, ChainOptions};
+    let rec = open_recording(file)?;
+    let chain_meta = rec.meta.chain.clone().with_context(|| {
+        format!(
+            "{}: not an evaluation recording (no chain): --from needs one",
+            file.display()
+        )
+    })?;
+    anyhow::ensure!(
+        from as usize <= rec.actions.len(),
+        "--from {from}: the recording has {} steps",
+        rec.actions.len()
+    );
+    let scene = rec.scene(scene)?;
+    let chain = playtable::sim::chains::Chain {
+        state: chain_meta.state,
+        tasks: chain_meta.tasks.clone(),
+    };
+    let mut policy = playtable::policy::built_in(
+        policy_name,
+        playtable::run::chain_seed(rec.meta.seed, chain_meta.index),
+    )
+    .with_context(|| {
+        format!(
+            "unknown policy `{policy_name}`: expected one of {}",
+            playtable::policy::BUILT_IN.join(", ")
+        )
+    })?;
+    let mut env = Env::new(&scene, record.is_some())?;
+    let mut recorder = match record {
+        Some(path) => {
+            let meta = playtable::record::RecordingMeta {
+                policy: format!("{} (from step {from}) + {policy_name}", rec.meta.policy),
+                renderer: env.renderer().map(|r| r.identity().to_string()),
+                ..rec.meta.clone()
+            };
+            Some(playtable::record::Recorder::create(
+                path,
+                &meta,
+                scene.control_period(),
+            )?)
+        }
+        None => None,
+    };
+    let result = run_chain(
+        &scene,
+        &TaskTable::bundled(),
+        chain_meta.index,
+        &chain,
+        policy.as_mut(),
+        ChainOptions {
+            renderer: env.renderer_mut(),
+            recorder: recorder.as_mut(),
+            forced: &rec.actions[..from as usize],
+        },
+    )?;
+    if let Some(r) = recorder {
+        r.finish()?;
+    }
+    let recorded = rec
+        .events
+        .iter()
+        .find(|e| e["event"] == "chain_ended")
+        .and_then(|e| e["completed"].as_u64());
+    if as_json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &json!({"result": result, "recorded_completed": recorded})
+            )?
+        );
+        return Ok(());
+    }
+    println!(
+        "chain {}: recorded actions for steps 0..{from}, then policy {policy_name}",
+        chain_meta.index
+    );
+    for (i, t) in result.tasks.iter().enumerate().take(result.steps.len()) {
+        let outcome = if i < result.completed {
+            "succeeded"
+        } else {
+            "failed"
+        };
+        println!("  {} {t}: {outcome} in {} steps", i + 1, result.steps[i]);
+    }
+    if let Some(f) = &result.failure {
+        println!("  failure: {f}");
+    }
+    println!(
+        "  completed {} of {} (the recording: {})",
+        result.completed,
+        result.tasks.len(),
+        recorded.map(|c| c.to_string()).unwrap_or("?".into())
+    );
+    Ok(())
+}
+
+fn inspect(file: &Path, as_json: bool) -> Result<()> {
+    let rec = open_recording(file)?;
+    let m = &rec.meta;
+    let period = rec
+        .scene(None)
+        .map(|s| s.control_period())
+        .unwrap_or(1.0 / 30.0);
+    let mut subtasks = Vec::new();
+    for ins in &rec.instructions {
+        let i = ins["subtask"].as_u64();
+        let start = ins["step"].as_u64().unwrap_or(0);
+        let end = rec.events.iter().find(|e| {
+            e["subtask"].as_u64() == i && (e["event"] == "succeeded" || e["event"] == "failed")
+        });
+        subtasks.push(json!({
+            "subtask": i,
+            "task": ins["task"],
+            "instruction": ins["instruction"],
+            "outcome": end.map(|e| e["event"].clone()).unwrap_or(json!("unfinished")),
+            "reason": end.and_then(|e| e.get("reason").cloned()),
+            "start_step": start,
+            "steps": end.and_then(|e| e["step"].as_u64()).map(|e| e - start),
+        }));
+    }
+    let report = json!({
+        "file": file,
+        "meta": m,
+        "steps": rec.actions.len(),
+        "duration_s": rec.duration_ns as f64 * 1e-9,
+        "subtasks": subtasks,
+        "channels": rec.channels,
+    });
+    if as_json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    println!("{}", file.display());
+    println!(
+        "  scene {} ({}, hash {}), policy {}, seed {}, playtable {}",
+        m.scene_name, m.scene, m.scene_hash, m.policy, m.seed, m.playtable_version
+    );
+    if let Some(r) = &m.renderer {
+        println!("  renderer {r}");
+    }
+    if let Some(c) = &m.chain {
+        println!("  chain {} from {:?}", c.index, c.state);
+    }
+    println!(
+        "  {} control steps, {:.2} s simulated ({:.1} Hz)",
+        rec.actions.len(),
+        rec.duration_ns as f64 * 1e-9,
+        1.0 / period
+    );
+    for s in &subtasks {
+        println!(
+            "  subtask {} {}: {} in {} steps (from step {}) — \"{}\"{}",
+            s["subtask"].as_u64().map(|i| i + 1).unwrap_or(0),
+            s["task"].as_str().unwrap_or(""),
+            s["outcome"].as_str().unwrap_or(""),
+            s["steps"]
+                .as_u64()
+                .map(|v| v.to_string())
+                .unwrap_or("?".into()),
+            s["start_step"],
+            s["instruction"].as_str().unwrap_or(""),
+            s["reason"]
+                .as_str()
+                .map(|r| format!(" ({r})"))
+                .unwrap_or_default()
+        );
+    }
+    println!("  channels:");
+    for (topic, c) in &rec.channels {
+        println!(
+            "    {topic:<28} {:<26} {:>6} messages ({})",
+            c.schema, c.messages, c.encoding
+        );
+    }
+    Ok(())
+}
+
+fn export(file: &Path, gif: Option<&Path>, frames: Option<&Path>, every: usize) -> Result<()> {
+    anyhow::ensure!(
+        gif.is_some() || frames.is_some(),
+        "export: give --gif FILE and/or --frames DIR"
+    );
+    let rec = open_recording(file)?;
+    let images = playtable::export::frames(&rec, every)?;
+    if let Some(dir) = frames {
+        playtable::export::write_frames(&images, dir)?;
+        println!("{}: {} frames", dir.display(), images.len());
+    }
+    if let Some(path) = gif {
+        let fps = rec
+            .scene(None)
+            .map(|s| (1.0 / s.control_period() / every.max(1) as f64).round() as u32)
+            .unwrap_or(30);
+        playtable::export::write_gif(&images, path, fps)?;
+        println!("{}: {} frames", path.display(), images.len());
+    }
+    Ok(())
 }
 
 fn tasks_list(as_json: bool) -> Result<()> {

@@ -3,8 +3,11 @@
 use std::io::Write;
 
 use anyhow::Result;
-use playtable_sim::{Action, World};
+use playtable_sim::Action;
 use serde::Serialize;
+
+use crate::env::Env;
+use crate::record::Recorder;
 
 /// One line of a rollout log.
 #[derive(Debug, Serialize)]
@@ -17,12 +20,24 @@ pub struct StepRecord<'a> {
     pub scene_obs: &'a [f32],
 }
 
-/// Steps the world through `actions`, writing one JSON line per step.
-pub fn run(world: &mut World, actions: &[Action], out: &mut dyn Write) -> Result<()> {
+/// Steps the world through `actions`, writing one JSON line per step to `out` and, with a
+/// recorder, every state, image and action to the recording (cameras rendered when the
+/// environment has a renderer).
+pub fn run(
+    env: &mut Env,
+    actions: &[Action],
+    out: &mut dyn Write,
+    mut recorder: Option<&mut Recorder>,
+) -> Result<()> {
     for (step, a) in actions.iter().enumerate() {
-        world.step(a);
-        let robot_obs = world.robot_obs();
-        let scene_obs = world.scene_obs();
+        if let Some(rec) = recorder.as_deref_mut() {
+            let images = env.camera_images()?;
+            rec.observation(step as u64, &env.world, &images)?;
+            rec.action(step as u64, a)?;
+        }
+        env.world.step(a);
+        let robot_obs = env.world.robot_obs();
+        let scene_obs = env.world.scene_obs();
         serde_json::to_writer(
             &mut *out,
             &StepRecord {
@@ -32,6 +47,10 @@ pub fn run(world: &mut World, actions: &[Action], out: &mut dyn Write) -> Result
             },
         )?;
         out.write_all(b"\n")?;
+    }
+    if let Some(rec) = recorder {
+        let images = env.camera_images()?;
+        rec.observation(actions.len() as u64, &env.world, &images)?;
     }
     Ok(())
 }

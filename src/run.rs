@@ -15,8 +15,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use crate::eval::{run_chain, score, ChainResult};
+use crate::eval::{run_chain, score, ChainOptions, ChainResult};
 use crate::files::write_atomically;
+use crate::record::{ChainMeta, Recorder, RecordingMeta, Start};
 
 /// When to render the cameras.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
@@ -28,6 +29,25 @@ pub enum RenderMode {
     Always,
     /// Never.
     Never,
+}
+
+/// Which chains of an evaluation are recorded to MCAP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RecordMode {
+    /// None.
+    None,
+    /// The failed chains (the first `max_recordings` by index), re-run with cameras after
+    /// scoring, so which chains are recorded does not depend on `--jobs`.
+    Failures,
+    /// Every chain, recorded as it is scored.
+    All,
+}
+
+/// Where chain `index`'s recording goes.
+pub fn recording_path(out: &Path, index: usize) -> PathBuf {
+    out.join("recordings")
+        .join(format!("chain_{index:04}.mcap"))
 }
 
 /// What identifies a run: resumed and merged outputs must agree on all of it.
@@ -99,9 +119,16 @@ pub struct EvalOptions {
     pub out: PathBuf,
     /// Show a progress bar.
     pub progress: bool,
+    /// Which chains to record.
+    pub record: RecordMode,
+    /// At most this many failure recordings.
+    pub max_recordings: usize,
+    /// How the scene was named (a bundled name or a path), for recordings to find it again.
+    pub scene_spec: String,
 }
 
-fn chain_seed(seed: u64, index: usize) -> u64 {
+/// The seed of chain `index`'s policy in a run with seed `seed`.
+pub fn chain_seed(seed: u64, index: usize) -> u64 {
     seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ (index as u64).wrapping_mul(0xd1b5_4a32_d192_ed03)
 }
 
@@ -217,39 +244,39 @@ pub fn eval(o: &EvalOptions) -> Result<serde_json::Value> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(o.jobs.max(1))
         .build()?;
+    let recordings = o.out.join("recordings");
+    remove_partials(&recordings);
+    let hash = id.scene_hash.clone();
+    let mut renderers = Vec::new();
+    if render || o.record != RecordMode::None {
+        renderers.push(Renderer::new().context("no renderer: run `playtable doctor`")?);
+    }
+    let renderer_id = renderers.first().map(|r| r.identity().to_string());
+    let record_all = o.record == RecordMode::All;
+    let job = ChainJob {
+        o,
+        table: &table,
+        list: &list,
+        scene_hash: &hash,
+        renderer_id: renderer_id.as_deref(),
+        renderers: Mutex::new(renderers),
+    };
     let errors: Vec<anyhow::Error> = pool.install(|| {
         todo.par_iter()
-            .map_init(
-                || if render { Renderer::new().ok() } else { None },
-                |renderer, &i| -> Result<()> {
-                    if render && renderer.is_none() {
-                        bail!("no renderer: run `playtable doctor`");
-                    }
-                    let mut policy = playtable_policy::built_in(&o.policy, chain_seed(o.seed, i))
-                        .context("policy")?;
-                    let r = run_chain(
-                        &o.scene,
-                        &table,
-                        i,
-                        &list[i],
-                        policy.as_mut(),
-                        renderer.as_mut(),
-                    )
-                    .with_context(|| format!("chain {i}"))?;
-                    let mut g = state
-                        .lock()
-                        .map_err(|_| anyhow::anyhow!("a worker panicked"))?;
-                    writeln!(g.0, "{}", serde_json::to_string(&r)?)?;
-                    g.2 += r.steps.iter().map(|s| *s as u64).sum::<u64>();
-                    g.1.push(r);
-                    let avg =
-                        g.1.iter().map(|r| r.completed as f64).sum::<f64>() / g.1.len() as f64;
-                    let sps = g.2 as f64 / started.elapsed().as_secs_f64().max(1e-9);
-                    bar.set_message(format!("avg len {avg:.3}  {sps:.0} steps/s"));
-                    bar.inc(1);
-                    Ok(())
-                },
-            )
+            .map(|&i| -> Result<()> {
+                let r = job.run(i, render || record_all, record_all)?;
+                let mut g = state
+                    .lock()
+                    .map_err(|_| anyhow::anyhow!("a worker panicked"))?;
+                writeln!(g.0, "{}", serde_json::to_string(&r)?)?;
+                g.2 += r.steps.iter().map(|s| *s as u64).sum::<u64>();
+                g.1.push(r);
+                let avg = g.1.iter().map(|r| r.completed as f64).sum::<f64>() / g.1.len() as f64;
+                let sps = g.2 as f64 / started.elapsed().as_secs_f64().max(1e-9);
+                bar.set_message(format!("avg len {avg:.3}  {sps:.0} steps/s"));
+                bar.inc(1);
+                Ok(())
+            })
             .filter_map(|r| r.err())
             .collect()
     });
@@ -269,16 +296,153 @@ pub fn eval(o: &EvalOptions) -> Result<serde_json::Value> {
         Ok(())
     })?;
     let _ = std::fs::remove_file(&progress_path);
-    let renderer_id = if render {
-        Renderer::new().ok().map(|r| r.identity().to_string())
-    } else {
-        None
-    };
+    if o.record == RecordMode::Failures {
+        record_failures(&job, &pool, &results)?;
+    }
     let report = results_json(&id, &score(&results), wall, new_steps, renderer_id);
     write_atomically(&o.out.join("results.json"), |w| {
         Ok(serde_json::to_writer_pretty(w, &report)?)
     })?;
     Ok(report)
+}
+
+/// Everything a worker needs to run (and record) one chain of a run.
+struct ChainJob<'a> {
+    o: &'a EvalOptions,
+    table: &'a TaskTable,
+    list: &'a [Chain],
+    scene_hash: &'a str,
+    renderer_id: Option<&'a str>,
+    /// Renderers lent to workers: at most one per worker thread is ever made.
+    renderers: Mutex<Vec<Renderer>>,
+}
+
+impl ChainJob<'_> {
+    /// Runs chain `i`, rendering the cameras when `render`, and recording it to its file when
+    /// `record`.
+    fn run(&self, i: usize, render: bool, record: bool) -> Result<ChainResult> {
+        let o = self.o;
+        let mut renderer = None;
+        if render {
+            let lent = self
+                .renderers
+                .lock()
+                .map_err(|_| anyhow::anyhow!("a worker panicked"))?
+                .pop();
+            renderer = Some(match lent {
+                Some(r) => r,
+                None => Renderer::new().context("no renderer: run `playtable doctor`")?,
+            });
+        }
+        let mut policy =
+            playtable_policy::built_in(&o.policy, chain_seed(o.seed, i)).context("policy")?;
+        let chain = &self.list[i];
+        let mut recorder = if record {
+            let world = playtable_sim::World::new(&o.scene)?;
+            let (robot_obs, scene_obs) = crate::eval::chain_start(&world, chain)?;
+            let meta = RecordingMeta {
+                scene: o.scene_spec.clone(),
+                scene_name: o.scene.name.clone(),
+                scene_hash: self.scene_hash.to_string(),
+                seed: o.seed,
+                start: Start::Obs {
+                    robot_obs: robot_obs.to_vec(),
+                    scene_obs,
+                },
+                chain: Some(ChainMeta {
+                    index: i,
+                    state: chain.state,
+                    tasks: chain.tasks.clone(),
+                }),
+                policy: o.policy.clone(),
+                playtable_version: env!("CARGO_PKG_VERSION").to_string(),
+                renderer: self.renderer_id.map(String::from),
+            };
+            Some(Recorder::create(
+                &recording_path(&o.out, i),
+                &meta,
+                o.scene.control_period(),
+            )?)
+        } else {
+            None
+        };
+        let r = run_chain(
+            &o.scene,
+            self.table,
+            i,
+            chain,
+            policy.as_mut(),
+            ChainOptions {
+                renderer: renderer.as_mut(),
+                recorder: recorder.as_mut(),
+                forced: &[],
+            },
+        )
+        .with_context(|| format!("chain {i}"));
+        if let Some(r) = renderer {
+            if let Ok(mut pool) = self.renderers.lock() {
+                pool.push(r);
+            }
+        }
+        let r = r?;
+        if let Some(rec) = recorder {
+            rec.finish()?;
+        }
+        Ok(r)
+    }
+}
+
+/// Removes recordings cut short by an interrupted run: they are redone.
+fn remove_partials(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') && name.ends_with(".partial") {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
+/// Re-runs the first `max_recordings` failed chains (by index) with cameras and records them,
+/// skipping those already recorded; a re-run that does not reproduce its scored result is an
+/// error, since it would mean the run was not deterministic.
+fn record_failures(
+    job: &ChainJob<'_>,
+    pool: &rayon::ThreadPool,
+    results: &[ChainResult],
+) -> Result<()> {
+    let o = job.o;
+    let failed: Vec<&ChainResult> = results
+        .iter()
+        .filter(|r| r.completed < r.tasks.len())
+        .take(o.max_recordings)
+        .filter(|r| !recording_path(&o.out, r.index).exists())
+        .collect();
+    let errors: Vec<anyhow::Error> = pool.install(|| {
+        failed
+            .par_iter()
+            .map(|scored| -> Result<()> {
+                    let again = job.run(scored.index, true, true)?;
+                    if again != **scored {
+                        let _ = std::fs::remove_file(recording_path(&o.out, scored.index));
+                        bail!(
+                            "chain {} did not reproduce when re-run for its recording (completed {} vs {})",
+                            scored.index,
+                            again.completed,
+                            scored.completed
+                        );
+                    }
+                    Ok(())
+                })
+            .filter_map(|r| r.err())
+            .collect()
+    });
+    match errors.into_iter().next() {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
 }
 
 /// The `results.json` document.

@@ -396,6 +396,11 @@ impl Scene {
         Ok(scene)
     }
 
+    /// Seconds of simulated time per control step.
+    pub fn control_period(&self) -> f64 {
+        self.physics.timestep as f64 * self.physics.substeps as f64
+    }
+
     /// The path used in messages about this scene.
     pub fn path(&self) -> PathBuf {
         self.source

@@ -608,6 +608,27 @@ impl World {
         Ok(*self.phys.bodies[body].position() * body_from_link)
     }
 
+    /// The world pose of every body, named for a transform tree: `robot/LINK`, `desk/LINK`
+    /// and `block/NAME`, in a fixed order (robot links, desk links, blocks in scene order).
+    pub fn body_poses(&self) -> Vec<(String, Pose)> {
+        let mut out = Vec::new();
+        for (prefix, u) in [("robot", &self.robot_urdf), ("desk", &self.desk.urdf)] {
+            for (link, body) in &u.bodies {
+                out.push((
+                    format!("{prefix}/{link}"),
+                    *self.phys.bodies[*body].position(),
+                ));
+            }
+        }
+        for (b, cfg) in self.blocks.iter().zip(&self.scene.blocks) {
+            out.push((
+                format!("block/{}", cfg.name),
+                *self.phys.bodies[b.body].position(),
+            ));
+        }
+        out
+    }
+
     /// Every visual of the world at its current pose, lights coloured by their state, the
     /// desk's woods in the scene's colours, and the floor (CALVIN's grey and white checker).
     pub fn visuals(&self) -> Vec<PlacedVisual> {
