@@ -58,6 +58,10 @@ enum Command {
         /// Also time rendering every camera each step.
         #[arg(long)]
         render: bool,
+        /// Also time recording each rendered step (images, calibration, transforms, state,
+        /// action) to an MCAP file in the temporary folder.
+        #[arg(long, requires = "render")]
+        record: bool,
     },
     /// Score a policy on CALVIN's long-horizon protocol (`eval merge DIR...` combines shards).
     #[command(args_conflicts_with_subcommands = true)]
@@ -302,7 +306,8 @@ fn run(cli: Cli) -> Result<()> {
             scene,
             steps,
             render,
-        } => bench(&scene, steps, render),
+            record,
+        } => bench(&scene, steps, render, record),
         Command::Doctor { scene } => doctor(&scene),
         Command::Tasks {
             command: TasksCommand::List { json },
@@ -924,9 +929,33 @@ fn render(start: &StartArgs, out: &Path) -> Result<()> {
     Ok(())
 }
 
-fn bench(spec: &str, steps: usize, with_render: bool) -> Result<()> {
+fn bench(spec: &str, steps: usize, with_render: bool, with_record: bool) -> Result<()> {
     let mut env = load_env(spec, with_render)?;
     let mut render_times = Vec::new();
+    let mut record_times = Vec::new();
+    let record_path =
+        std::env::temp_dir().join(format!("playtable-bench-{}.mcap", std::process::id()));
+    let mut recorder = if with_record {
+        let scene = &env.world.scene;
+        let meta = playtable::record::RecordingMeta {
+            scene: spec.to_string(),
+            scene_name: scene.name.clone(),
+            scene_hash: playtable::run::scene_hash(scene)?,
+            seed: 0,
+            start: playtable::record::Start::Random { seed: 0 },
+            chain: None,
+            policy: "bench".into(),
+            playtable_version: env!("CARGO_PKG_VERSION").into(),
+            renderer: None,
+        };
+        Some(playtable::record::Recorder::create(
+            &record_path,
+            &meta,
+            scene.control_period(),
+        )?)
+    } else {
+        None
+    };
     let world = &mut env.world;
     world.reset_random(0)?;
     let mut times = Vec::with_capacity(steps);
@@ -953,12 +982,38 @@ fn bench(spec: &str, steps: usize, with_render: bool) -> Result<()> {
         }
     }
     if with_render {
-        for _ in 0..steps.max(1) {
+        for i in 0..steps.max(1) {
             let start = Instant::now();
-            env.render()?;
+            let images = env.render()?;
             render_times.push(start.elapsed().as_secs_f64() * 1e3);
-            env.world.step(&Action::hold());
+            let a =
+                Action::CartesianRel([(i as f32 * 0.05).sin() * 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+            if let Some(rec) = recorder.as_mut() {
+                let start = Instant::now();
+                rec.observation(i as u64, &env.world, &images)?;
+                rec.action(i as u64, &a)?;
+                record_times.push(start.elapsed().as_secs_f64() * 1e3);
+            }
+            env.world.step(&a);
         }
+    }
+    let mut record_line = None;
+    if let Some(rec) = recorder {
+        let start = Instant::now();
+        let path = rec.finish()?;
+        let finish_ms = start.elapsed().as_secs_f64() * 1e3;
+        let size = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        let _ = std::fs::remove_file(&path);
+        let n = record_times.len().max(1) as f64;
+        let mean = (record_times.iter().sum::<f64>() + finish_ms) / n;
+        record_times.sort_by(f64::total_cmp);
+        let r = |p: f64| record_times[((record_times.len() - 1) as f64 * p) as usize];
+        record_line = Some(format!(
+            "  record one step (both cameras RGB + depth, calibration, transforms, state, action; zstd): mean {mean:.3} ms incl. finishing   median {:.3} ms   p90 {:.3} ms   {:.0} KB per step",
+            r(0.5),
+            r(0.9),
+            size as f64 / n / 1024.0
+        ));
     }
     let world = &env.world;
     times.sort_by(f64::total_cmp);
@@ -980,6 +1035,9 @@ fn bench(spec: &str, steps: usize, with_render: bool) -> Result<()> {
             .unwrap_or_default();
         println!("  render all cameras + read colour and depth back: median {:.3} ms   p90 {:.3} ms   p99 {:.3} ms", r(0.5), r(0.9), r(0.99));
         println!("  renderer: {id}");
+    }
+    if let Some(line) = record_line {
+        println!("{line}");
     }
     println!("  (checksum {checksum:.3})");
     Ok(())

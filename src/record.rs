@@ -301,7 +301,7 @@ impl Recorder {
         &mut self,
         topic: &'static str,
         step: u64,
-        value: &serde_json::Value,
+        value: &impl Serialize,
     ) -> Result<(), RecordError> {
         let channel = self.json[topic];
         let bytes = serde_json::to_vec(value).map_err(|e| self.format(e.to_string()))?;
@@ -359,15 +359,27 @@ impl Recorder {
     ) -> Result<(), RecordError> {
         let robot_obs = world.robot_obs();
         let scene_obs = world.scene_obs();
+        // Serialized from f32 directly, so numbers are written in their shortest exact form.
+        #[derive(Serialize)]
+        struct State<'a> {
+            step: u64,
+            values: &'a [f32],
+        }
         self.write_json(
             topics::ROBOT_OBS,
             step,
-            &json!({"step": step, "values": robot_obs}),
+            &State {
+                step,
+                values: &robot_obs,
+            },
         )?;
         self.write_json(
             topics::SCENE_OBS,
             step,
-            &json!({"step": step, "values": scene_obs}),
+            &State {
+                step,
+                values: &scene_obs,
+            },
         )?;
         let stamp = Some(self.timestamp(step));
         let mut transforms: Vec<FrameTransform> = world
@@ -438,11 +450,12 @@ impl Recorder {
 
     /// Logs the action applied at control step `step`.
     pub fn action(&mut self, step: u64, action: &Action) -> Result<(), RecordError> {
-        self.write_json(
-            topics::ACTION,
-            step,
-            &json!({"step": step, "action": action}),
-        )
+        #[derive(Serialize)]
+        struct Step<'a> {
+            step: u64,
+            action: &'a Action,
+        }
+        self.write_json(topics::ACTION, step, &Step { step, action })
     }
 
     /// Logs the start of a subtask and its instruction.
