@@ -69,7 +69,7 @@ enum Command {
         #[command(subcommand)]
         merge: Option<EvalCommand>,
         #[command(flatten)]
-        args: EvalArgs,
+        args: Box<EvalArgs>,
     },
     /// The task table, and why each task does or does not count as done between two states.
     Tasks {
@@ -173,7 +173,9 @@ struct EvalArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
-    /// Run only shard I of N: chains whose index % N == I.
+    /// Run only shard I of N: chains whose index % N == I. Either number may be `env:VAR`,
+    /// read from the environment (env:JOB_COMPLETION_INDEX/4 on a Kubernetes Indexed Job,
+    /// env:SLURM_ARRAY_TASK_ID/env:SLURM_ARRAY_TASK_COUNT on a Slurm array).
     #[arg(long, value_parser = parse_shard)]
     shard: Option<(usize, usize)>,
     /// Render the cameras: when the policy needs images, always, or never.
@@ -188,6 +190,29 @@ struct EvalArgs {
     /// With `--record failures`, record at most this many (the first failed chains by index).
     #[arg(long, default_value_t = 10)]
     max_recordings: usize,
+    #[command(flatten)]
+    report: ReportArgs,
+}
+
+/// Gates and CI reports, for `eval` and `eval merge`.
+#[derive(clap::Args)]
+struct ReportArgs {
+    /// Fail (exit 4) unless METRIC reaches VALUE: avg_len=3.5, success@K=0.8 (K = 1..5),
+    /// task:NAME=0.9. Repeatable.
+    #[arg(long = "fail-under", value_name = "METRIC=VALUE")]
+    fail_under: Vec<playtable::gates::Gate>,
+    /// A stored results.json to compare the average length with.
+    #[arg(long)]
+    baseline: Option<PathBuf>,
+    /// With --baseline: fail (exit 4) when the average length drops by more than this.
+    #[arg(long, requires = "baseline", default_value_t = 0.0)]
+    max_drop: f64,
+    /// Write a JUnit XML report: one test case per chain.
+    #[arg(long)]
+    junit: Option<PathBuf>,
+    /// Write a Markdown summary (success@1..5, per task, gates) for a CI job page.
+    #[arg(long)]
+    summary: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -200,6 +225,8 @@ enum EvalCommand {
         /// Where the merged chains.jsonl and results.json go.
         #[arg(long)]
         out: PathBuf,
+        #[command(flatten)]
+        report: ReportArgs,
     },
 }
 
@@ -322,12 +349,12 @@ fn run(cli: Cli) -> Result<()> {
                 },
         } => tasks_explain(&scene, &start, &end, json),
         Command::Eval {
-            merge: Some(EvalCommand::Merge { dirs, out }),
+            merge: Some(EvalCommand::Merge { dirs, out, report }),
             ..
         } => {
-            let report = playtable::run::merge(&dirs, &out)?;
-            playtable::run::print_table(&report);
-            Ok(())
+            let results = playtable::run::merge(&dirs, &out)?;
+            playtable::run::print_table(&results);
+            finish_report(&results, &out, &report)
         }
         Command::Eval { merge: None, args } => {
             let EvalArgs {
@@ -342,7 +369,8 @@ fn run(cli: Cli) -> Result<()> {
                 out,
                 record,
                 max_recordings,
-            } = args;
+                report: report_args,
+            } = *args;
             let out = out.context("--out DIR is required")?;
             let scene_spec = scene;
             let scene = Scene::load(&scene_spec)
@@ -370,7 +398,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let report = playtable::run::eval(&opts)?;
             playtable::run::print_table(&report);
-            Ok(())
+            finish_report(&report, &opts.out, &report_args)
         }
         Command::Render { state, out } => render(&state, &out),
     }
@@ -803,14 +831,64 @@ fn tasks_explain(spec: &str, start: &Path, end: &Path, as_json: bool) -> Result<
     Ok(())
 }
 
+/// Writes the JUnit and Markdown reports and checks the gates of a finished run.
+fn finish_report(report: &serde_json::Value, out: &Path, args: &ReportArgs) -> Result<()> {
+    let results = playtable::run::read_chains(out)?;
+    let scores = playtable::eval::score(&results);
+    let baseline = match &args.baseline {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("{}: cannot read baseline", path.display()))?;
+            let v: serde_json::Value = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a results.json", path.display()))?;
+            let avg = v["avg_len"].as_f64().with_context(|| {
+                format!("{}: field `avg_len`: expected a number", path.display())
+            })?;
+            Some((avg, args.max_drop))
+        }
+        None => None,
+    };
+    let failures: Vec<String> = playtable::gates::check_all(&scores, &args.fail_under, baseline)
+        .iter()
+        .map(|f| f.to_string())
+        .collect();
+    if let Some(path) = &args.junit {
+        let period = Scene::load(report["scene"].as_str().unwrap_or("D"))
+            .map(|s| s.control_period())
+            .unwrap_or(1.0 / 30.0);
+        let xml = playtable::reports::junit(report, &results, out, period);
+        files::write_atomically(path, |w| Ok(w.write_all(xml.as_bytes())?))?;
+    }
+    if let Some(path) = &args.summary {
+        let md = playtable::reports::summary(report, &failures);
+        files::write_atomically(path, |w| Ok(w.write_all(md.as_bytes())?))?;
+    }
+    if failures.is_empty() {
+        if !args.fail_under.is_empty() || baseline.is_some() {
+            println!("all gates passed");
+        }
+        return Ok(());
+    }
+    Err(Exit(4, failures.join("\n")).into())
+}
+
+/// One number of a shard spec: a literal or `env:VAR`.
+fn shard_number(s: &str, what: &str) -> Result<usize, String> {
+    let text = match s.strip_prefix("env:") {
+        Some(var) => std::env::var(var)
+            .map_err(|_| format!("shard {what}: environment variable {var} is not set"))?,
+        None => s.to_string(),
+    };
+    text.trim()
+        .parse()
+        .map_err(|_| format!("bad shard {what} `{text}`: expected a whole number"))
+}
+
 fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     let (i, n) = s
         .split_once('/')
         .ok_or_else(|| format!("expected I/N, got `{s}`"))?;
-    let (i, n): (usize, usize) = (
-        i.parse().map_err(|_| format!("bad shard index `{i}`"))?,
-        n.parse().map_err(|_| format!("bad shard count `{n}`"))?,
-    );
+    let (i, n) = (shard_number(i, "index")?, shard_number(n, "count")?);
     if n == 0 || i >= n {
         return Err(format!("expected 0 <= I < N, got {i}/{n}"));
     }

@@ -144,6 +144,20 @@ fn read_progress(path: &Path) -> Vec<ChainResult> {
         .collect()
 }
 
+/// Reads a finished run's `chains.jsonl`.
+pub fn read_chains(dir: &Path) -> Result<Vec<ChainResult>> {
+    let path = dir.join("chains.jsonl");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    text.lines()
+        .enumerate()
+        .map(|(i, l)| {
+            serde_json::from_str(l)
+                .with_context(|| format!("{}: line {}: not a chain result", path.display(), i + 1))
+        })
+        .collect()
+}
+
 /// Runs an evaluation; returns the results.json value.
 pub fn eval(o: &EvalOptions) -> Result<serde_json::Value> {
     let table = TaskTable::bundled();
