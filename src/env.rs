@@ -17,6 +17,18 @@ pub enum EnvError {
     /// A recording could not be written or read.
     #[error(transparent)]
     Record(#[from] crate::record::RecordError),
+    /// The policy gave no action.
+    #[error("subtask {subtask} ({task}), step {step}: {message}")]
+    Policy {
+        /// Subtask, from 1.
+        subtask: usize,
+        /// Its task.
+        task: String,
+        /// Control step within the subtask, from 0.
+        step: u32,
+        /// What the policy said.
+        message: String,
+    },
     /// Rendering was asked of an environment built without a renderer.
     #[error("this environment was built without a renderer")]
     NoRenderer,

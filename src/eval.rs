@@ -113,7 +113,14 @@ pub fn run_chain(
                         cameras: &views,
                         world: &world,
                     };
-                    policy.step(&obs, &task.instruction)
+                    policy
+                        .try_step(&obs, &task.instruction)
+                        .map_err(|e| EnvError::Policy {
+                            subtask: subtask + 1,
+                            task: name.clone(),
+                            step: step - 1,
+                            message: e.0,
+                        })?
                 }
             };
             if let Some(rec) = recorder.as_deref_mut() {
@@ -157,6 +164,33 @@ pub fn chain_start(world: &World, chain: &Chain) -> Result<([f32; 15], Vec<f32>)
             message: m,
         })
     })
+}
+
+/// Every task's verdict between two states (each reset from CALVIN's vectors, one physics
+/// step to settle as CALVIN does): `{"completed": [...], "tasks": {"name": {"done", "reason"}}}`.
+pub fn explain(
+    world: &mut World,
+    table: &TaskTable,
+    start: (&[f32], &[f32]),
+    end: (&[f32], &[f32]),
+) -> Result<serde_json::Value, EnvError> {
+    world.reset_from_obs(start.0, start.1)?;
+    let s = world.snapshot();
+    world.reset_from_obs(end.0, end.1)?;
+    let e = world.snapshot();
+    let mut completed = Vec::new();
+    let mut tasks = serde_json::Map::new();
+    for t in &table.tasks {
+        let verdict = t.check.evaluate(&s, &e);
+        if verdict.is_ok() {
+            completed.push(t.name.clone());
+        }
+        tasks.insert(
+            t.name.clone(),
+            serde_json::json!({"done": verdict.is_ok(), "reason": verdict.err().unwrap_or_default()}),
+        );
+    }
+    Ok(serde_json::json!({"completed": completed, "tasks": tasks}))
 }
 
 /// Per-task successes and attempts.

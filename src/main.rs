@@ -788,38 +788,37 @@ fn tasks_list(as_json: bool) -> Result<()> {
 fn tasks_explain(spec: &str, start: &Path, end: &Path, as_json: bool) -> Result<()> {
     let table = TaskTable::bundled();
     let mut world = load_world(spec)?;
-    let snapshot_of = |world: &mut World, path: &Path| -> Result<playtable::sim::Snapshot> {
-        reset_world(world, Some(path), 0)?;
-        Ok(world.snapshot())
-    };
-    let s = snapshot_of(&mut world, start)?;
-    let e = snapshot_of(&mut world, end)?;
-    let mut completed = Vec::new();
-    let mut tasks = serde_json::Map::new();
-    for t in &table.tasks {
-        let verdict = t.check.evaluate(&s, &e);
-        if verdict.is_ok() {
-            completed.push(t.name.clone());
-        }
-        tasks.insert(
-            t.name.clone(),
-            json!({"done": verdict.is_ok(), "reason": verdict.err().unwrap_or_default()}),
-        );
-    }
+    let (s, e) = (files::read_reset(start)?, files::read_reset(end)?);
+    let report = playtable::eval::explain(
+        &mut world,
+        &table,
+        (&s.robot_obs, &s.scene_obs),
+        (&e.robot_obs, &e.scene_obs),
+    )
+    .with_context(|| {
+        format!(
+            "{} / {}: cannot reset from these states",
+            start.display(),
+            end.display()
+        )
+    })?;
     if as_json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&json!({"completed": completed, "tasks": tasks}))?
-        );
+        println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
-    for (name, v) in &tasks {
-        if v["done"].as_bool().unwrap_or(false) {
-            println!("{name}: done");
-        } else {
-            println!("{name}: {}", v["reason"].as_str().unwrap_or(""));
+    if let Some(tasks) = report["tasks"].as_object() {
+        for (name, v) in tasks {
+            if v["done"].as_bool().unwrap_or(false) {
+                println!("{name}: done");
+            } else {
+                println!("{name}: {}", v["reason"].as_str().unwrap_or(""));
+            }
         }
     }
+    let completed: Vec<&str> = report["completed"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|v| v.as_str()).collect())
+        .unwrap_or_default();
     println!(
         "completed: {}",
         if completed.is_empty() {

@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
+use playtable_policy::Policy;
 use playtable_render::Renderer;
 use playtable_sim::chains::{self, Chain};
 use playtable_sim::{Scene, TaskTable};
@@ -158,8 +159,27 @@ pub fn read_chains(dir: &Path) -> Result<Vec<ChainResult>> {
         .collect()
 }
 
-/// Runs an evaluation; returns the results.json value.
+/// Makes the policy of chain `index`.
+pub type PolicyFactory<'a> = dyn Fn(usize) -> Result<Box<dyn Policy>> + Sync + 'a;
+
+/// Runs an evaluation of the built-in policy `o.policy`; returns the results.json value.
 pub fn eval(o: &EvalOptions) -> Result<serde_json::Value> {
+    if playtable_policy::built_in(&o.policy, 0).is_none() {
+        bail!(
+            "unknown policy `{}`: expected one of {}",
+            o.policy,
+            playtable_policy::BUILT_IN.join(", ")
+        );
+    }
+    let make = |i: usize| -> Result<Box<dyn Policy>> {
+        playtable_policy::built_in(&o.policy, chain_seed(o.seed, i)).context("policy")
+    };
+    eval_with(o, &make)
+}
+
+/// Runs an evaluation with a policy per chain from `make` (`o.policy` names it in the
+/// outputs); returns the results.json value.
+pub fn eval_with(o: &EvalOptions, make: &PolicyFactory<'_>) -> Result<serde_json::Value> {
     let table = TaskTable::bundled();
     let list: Vec<Chain> = match &o.sequences {
         Some(p) => {
@@ -170,13 +190,7 @@ pub fn eval(o: &EvalOptions) -> Result<serde_json::Value> {
         }
         None => chains::generate(&table, o.chains, o.seed),
     };
-    let probe = playtable_policy::built_in(&o.policy, 0).with_context(|| {
-        format!(
-            "unknown policy `{}`: expected one of {}",
-            o.policy,
-            playtable_policy::BUILT_IN.join(", ")
-        )
-    })?;
+    let probe = make(0)?;
     let render = match o.render {
         RenderMode::Always => true,
         RenderMode::Never => false,
@@ -273,6 +287,7 @@ pub fn eval(o: &EvalOptions) -> Result<serde_json::Value> {
         list: &list,
         scene_hash: &hash,
         renderer_id: renderer_id.as_deref(),
+        make,
         renderers: Mutex::new(renderers),
     };
     let errors: Vec<anyhow::Error> = pool.install(|| {
@@ -327,6 +342,7 @@ struct ChainJob<'a> {
     list: &'a [Chain],
     scene_hash: &'a str,
     renderer_id: Option<&'a str>,
+    make: &'a PolicyFactory<'a>,
     /// Renderers lent to workers: at most one per worker thread is ever made.
     renderers: Mutex<Vec<Renderer>>,
 }
@@ -348,8 +364,7 @@ impl ChainJob<'_> {
                 None => Renderer::new().context("no renderer: run `playtable doctor`")?,
             });
         }
-        let mut policy =
-            playtable_policy::built_in(&o.policy, chain_seed(o.seed, i)).context("policy")?;
+        let mut policy = (self.make)(i)?;
         let chain = &self.list[i];
         let mut recorder = if record {
             let world = playtable_sim::World::new(&o.scene)?;

@@ -51,7 +51,22 @@ pub trait Policy: Send {
     fn reset(&mut self) {}
     /// The action for this step.
     fn step(&mut self, obs: &Observation<'_>, instruction: &str) -> Action;
+    /// The action for this step, or why the policy cannot give one (a model that raised, a
+    /// run that was cancelled): the runner stops the chain with that error. Policies that
+    /// cannot fail keep the default, which calls [`Policy::step`].
+    fn try_step(
+        &mut self,
+        obs: &Observation<'_>,
+        instruction: &str,
+    ) -> Result<Action, PolicyError> {
+        Ok(self.step(obs, instruction))
+    }
 }
+
+/// Why a policy gave no action.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct PolicyError(pub String);
 
 /// Holds still with the gripper open.
 #[derive(Debug, Default, Clone)]

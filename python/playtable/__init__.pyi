@@ -1,0 +1,29 @@
+from typing import Any, Optional, Union
+
+import gymnasium as gym
+import numpy as np
+
+from ._playtable import World as World, __version__ as __version__
+
+def tasks() -> list[dict[str, Any]]: ...
+def instructions(task: str) -> list[str]: ...
+def explain(start: dict[str, Any], end: dict[str, Any], scene: str = "D") -> dict[str, Any]: ...
+def evaluate(
+    policy: Any,
+    scene: str = "D",
+    chains: int = 1000,
+    seed: int = 0,
+    sequences: Optional[str] = None,
+    jobs: int = 1,
+    record: str = "failures",
+    out: Optional[str] = None,
+    max_recordings: int = 10,
+    policy_name: Optional[str] = None,
+) -> dict[str, Any]: ...
+
+class Env(gym.Env):
+    def __init__(self, scene: str = "D", seed: int = 0, render: bool = True, task: Optional[str] = None, render_mode: Optional[str] = None) -> None: ...
+    def set_task(self, task: Optional[str]) -> None: ...
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict[str, Any]] = None) -> tuple[dict[str, Any], dict[str, Any]]: ...
+    def step(self, action: Union[np.ndarray, list[float], dict[str, Any]]) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]: ...
+    def render(self) -> Optional[np.ndarray]: ...

@@ -1,0 +1,54 @@
+"""Type stubs of the native module (the Rust core)."""
+
+from typing import Any, Callable, Optional
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+class World:
+    """The simulated play table of one scene; with ``render=True`` also its cameras."""
+
+    def __init__(self, scene: str = "D", render: bool = True) -> None: ...
+    def reset_random(self, seed: int) -> None:
+        """Neutral robot, seeded random block layout."""
+    def reset_obs(self, robot_obs: list[float], scene_obs: list[float]) -> None:
+        """Reset from CALVIN's vectors (15 and 24 numbers)."""
+    def reset_state(self, state_json: str) -> None:
+        """Reset to a CALVIN symbolic state given as JSON."""
+    def step(self, kind: str, action: list[float]) -> None:
+        """One control step: ``kind`` is cartesian_rel, cartesian_abs, joint_rel or joint_abs."""
+    def robot_obs(self) -> npt.NDArray[np.float32]: ...
+    def scene_obs(self) -> npt.NDArray[np.float32]: ...
+    def images(self) -> dict[str, dict[str, np.ndarray]]:
+        """``{"rgb_obs": {"rgb_static": HxWx3 uint8, ...}, "depth_obs": {"depth_static": HxW float32, ...}}``."""
+    def camera_shapes(self) -> dict[str, tuple[int, int]]: ...
+    def completed(self) -> list[str]:
+        """Tasks done since the last reset."""
+    def explain_task(self, task: str) -> Optional[str]:
+        """``None`` when ``task`` is done since the last reset, else why not."""
+    def snapshot_json(self) -> str: ...
+    def control_period(self) -> float: ...
+
+def evaluate(
+    policy: Any,
+    scene: str = "D",
+    chains: int = 1000,
+    seed: int = 0,
+    sequences: Optional[str] = None,
+    jobs: int = 1,
+    record: str = "failures",
+    out: Optional[str] = None,
+    max_recordings: int = 10,
+    policy_name: Optional[str] = None,
+) -> dict[str, Any]: ...
+def tasks() -> list[dict[str, Any]]: ...
+def instructions(task: str) -> list[str]: ...
+def explain(
+    start_robot_obs: list[float],
+    start_scene_obs: list[float],
+    end_robot_obs: list[float],
+    end_scene_obs: list[float],
+    scene: str = "D",
+) -> dict[str, Any]: ...
