@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The whole test suite: system packages, formatting, lints, then every test of the workspace.
+# The whole test suite: system packages, formatting, lints, every Rust test of the workspace,
+# then the Python package's tests (built with maturin into a venv under the build folder).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup.sh
@@ -11,4 +12,6 @@ if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
 fi
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --locked -- -D warnings
-cargo test --workspace --locked
+# The Python extension cannot link into a Rust test binary; scripts/python-test.sh tests it.
+cargo test --workspace --exclude playtable-python --locked
+./scripts/python-test.sh

@@ -12,7 +12,7 @@ use playtable::sim::chains::SymState;
 use playtable::sim::{Action, Scene, Snapshot, TaskTable};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyType};
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -338,7 +338,8 @@ fn evaluate<'py>(
             )))
         }
     };
-    let is_policy = policy.hasattr("step")?;
+    // A class is a factory even though it has a `step` attribute.
+    let is_policy = policy.hasattr("step")? && !policy.is_instance_of::<PyType>();
     if !is_policy && !policy.is_callable() {
         return Err(value_error(
             "policy: expected an object with step(obs, instruction), or a callable that makes one per chain",
@@ -505,6 +506,13 @@ fn explain<'py>(
 
 #[pymodule]
 fn _playtable(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // lavapipe complains on every renderer start without a runtime dir, as the CLI knows.
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let dir = std::env::temp_dir().join(format!("playtable-runtime-{}", std::process::id()));
+        if std::fs::create_dir_all(&dir).is_ok() {
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    }
     m.add_class::<World>()?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(tasks, m)?)?;
