@@ -82,6 +82,15 @@ enum Command {
         #[arg(long, default_value = "D")]
         scene: String,
     },
+    /// Check a scene file and everything it names; list every problem with file, line,
+    /// column and field (exit 0 only for a valid scene).
+    Validate {
+        /// A scene .toml file, or a bundled scene name.
+        scene: String,
+        /// Print JSON: {"valid": bool, "problems": [{path, line, column, field, message}]}.
+        #[arg(long)]
+        json: bool,
+    },
     /// Re-simulate a recording: `--verify` checks every step bit for bit (exit 3 on the first
     /// difference); `--from STEP --policy NAME` continues the recorded chain with a policy.
     Replay {
@@ -323,6 +332,7 @@ fn run(cli: Cli) -> Result<()> {
             _ => anyhow::bail!("replay: give --verify, or --from STEP --policy NAME"),
         },
         Command::Inspect { file, json } => inspect(&file, json),
+        Command::Validate { scene, json } => validate(&scene, json),
         Command::Export {
             file,
             gif,
@@ -668,6 +678,31 @@ fn replay_from(
         recorded.map(|c| c.to_string()).unwrap_or("?".into())
     );
     Ok(())
+}
+
+fn validate(spec: &str, as_json: bool) -> Result<()> {
+    let problems = playtable::sim::validate::check(spec);
+    if as_json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &json!({"valid": problems.is_empty(), "problems": problems})
+            )?
+        );
+    } else if problems.is_empty() {
+        println!("{spec}: valid");
+    }
+    if problems.is_empty() {
+        return Ok(());
+    }
+    let list: Vec<String> = problems.iter().map(|p| p.to_string()).collect();
+    let summary = format!(
+        "{}\n{} problem{} found",
+        list.join("\n"),
+        problems.len(),
+        if problems.len() == 1 { "" } else { "s" }
+    );
+    Err(Exit(1, if as_json { String::new() } else { summary }).into())
 }
 
 fn inspect(file: &Path, as_json: bool) -> Result<()> {

@@ -195,7 +195,7 @@ fn scene_file_errors_name_file_and_field() {
         ),
         (
             base.replace("timestep = 0.004166666666666667", "timestep = \"fast\""),
-            "line 8, column 12",
+            "scene4.toml:8:12: field `physics.timestep`: invalid type: string \"fast\", expected f32",
         ),
     ];
     for (i, (text, needle)) in cases.iter().enumerate() {

@@ -32,6 +32,9 @@ pub enum SimError {
         /// What was expected.
         message: String,
     },
+    /// A scene has problems: every one found, each with file, line, column and field.
+    #[error("{}", .0.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("\n"))]
+    SceneInvalid(Vec<crate::validate::Problem>),
     /// A named bundled scene does not exist.
     #[error("unknown scene `{name}`: expected a path to a .toml file or one of the bundled scenes {known}")]
     UnknownScene {

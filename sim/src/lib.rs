@@ -13,6 +13,7 @@ pub mod robot;
 pub mod scene;
 pub mod tasks;
 pub mod urdf;
+pub mod validate;
 pub mod world;
 
 pub use action::{Action, Orientation};

@@ -385,15 +385,13 @@ impl Scene {
     }
 
     /// Parses and validates scene text.
+    /// Parses and validates scene text, with every check of `playtable validate` (assets,
+    /// URDFs, names, geometry); fails listing every problem found.
     pub fn parse(text: &str, source: SceneSource, bundled_name: &str) -> Result<Scene> {
-        let path = source.display_path(bundled_name);
-        let mut scene: Scene = toml::from_str(text).map_err(|e| SimError::SceneFormat {
-            path: path.clone(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
-        scene.source = source;
-        scene.validate(&path)?;
-        Ok(scene)
+        match crate::validate::check_text(text, source, bundled_name, true) {
+            (Some(scene), problems) if problems.is_empty() => Ok(scene),
+            (_, problems) => Err(SimError::SceneInvalid(problems)),
+        }
     }
 
     /// Seconds of simulated time per control step.
@@ -407,114 +405,103 @@ impl Scene {
             .display_path(&format!("calvin_{}.toml", self.name))
     }
 
-    fn validate(&self, path: &Path) -> Result<()> {
-        let bad = |field: &str, message: String| SimError::SceneValue {
-            path: path.to_path_buf(),
-            field: field.to_string(),
-            message,
-        };
+    /// Values that parse but make no sense, as (field, message), all of them.
+    pub(crate) fn value_problems(&self) -> Vec<(String, String)> {
+        let mut out: Vec<(String, String)> = Vec::new();
+        let mut bad = |field: &str, message: String| out.push((field.to_string(), message));
         let p = &self.physics;
         if !(p.timestep.is_finite() && p.timestep > 0.0 && p.timestep <= 0.05) {
-            return Err(bad(
+            bad(
                 "physics.timestep",
                 format!("expected seconds in (0, 0.05], got {}", p.timestep),
-            ));
+            );
         }
         if p.substeps == 0 || p.substeps > 1000 {
-            return Err(bad(
+            bad(
                 "physics.substeps",
                 format!("expected 1..=1000, got {}", p.substeps),
-            ));
+            );
         }
         if !(p.length_unit.is_finite() && p.length_unit > 0.0) {
-            return Err(bad(
-                "physics.length_unit",
-                "expected a positive number".into(),
-            ));
+            bad("physics.length_unit", "expected a positive number".into());
         }
         if p.solver_iterations == 0 {
-            return Err(bad(
-                "physics.solver_iterations",
-                "expected at least 1".into(),
-            ));
+            bad("physics.solver_iterations", "expected at least 1".into());
         }
         if !(p.contact_distance.is_finite() && p.contact_distance >= 0.0) {
-            return Err(bad(
+            bad(
                 "physics.contact_distance",
                 "expected a distance >= 0".into(),
-            ));
+            );
         }
         let c = &self.robot.control;
         if c.arm_joints.len() != 7 {
-            return Err(bad(
+            bad(
                 "robot.control.arm_joints",
                 format!("expected 7 joint names, got {}", c.arm_joints.len()),
-            ));
+            );
         }
         for i in 0..7 {
             if c.ik_lower[i] > c.ik_upper[i] {
-                return Err(bad(
+                bad(
                     "robot.control.ik_lower",
                     format!("joint {i}: lower limit above upper limit"),
-                ));
+                );
             }
         }
         if self.blocks.is_empty() {
-            return Err(bad(
-                "blocks",
-                "expected at least one [[blocks]] entry".into(),
-            ));
+            bad("blocks", "expected at least one [[blocks]] entry".into());
         }
         for (i, b) in self.blocks.iter().enumerate() {
             if !(b.mass.is_finite() && b.mass > 0.0) {
-                return Err(bad(
+                bad(
                     &format!("blocks[{i}].mass"),
                     format!("expected a positive mass in kg, got {}", b.mass),
-                ));
+                );
             }
             if self.blocks[..i].iter().any(|o| o.name == b.name) {
-                return Err(bad(
+                bad(
                     &format!("blocks[{i}].name"),
                     format!("duplicate block name `{}`", b.name),
-                ));
+                );
             }
         }
         for (name, s) in &self.surfaces {
             for k in 0..3 {
                 if s.min[k] > s.max[k] {
-                    return Err(bad(
+                    bad(
                         &format!("surfaces.{name}.min"),
                         "each component must be <= the same component of max".into(),
-                    ));
+                    );
                 }
             }
         }
         for (name, cam) in &self.cameras {
             let field = |f: &str| format!("cameras.{name}.{f}");
             if cam.width == 0 || cam.height == 0 || cam.width > 4096 || cam.height > 4096 {
-                return Err(bad(
+                bad(
                     &field("width"),
                     "expected width and height in 1..=4096".into(),
-                ));
+                );
             }
             if !(cam.fov_deg > 0.0 && cam.fov_deg < 180.0) {
-                return Err(bad(
+                bad(
                     &field("fov_deg"),
                     format!("expected degrees in (0, 180), got {}", cam.fov_deg),
-                ));
+                );
             }
             if !(cam.near > 0.0 && cam.far > cam.near) {
-                return Err(bad(&field("near"), "expected 0 < near < far".into()));
+                bad(&field("near"), "expected 0 < near < far".into());
             }
             let fixed = cam.eye.is_some() && cam.target.is_some() && cam.up.is_some();
             if fixed == cam.link.is_some() {
-                return Err(bad(
+                bad(
                     &field("link"),
                     "expected either `link` or all of `eye`, `target`, `up`".into(),
-                ));
+                );
             }
         }
-        Ok(())
+        out
     }
 
     /// Reads an asset the scene names: next to a file scene first, then the bundled assets.

@@ -608,6 +608,89 @@ impl World {
         Ok(*self.phys.bodies[body].position() * body_from_link)
     }
 
+    /// Problems of the scene's layout that parse but cannot work: an evaluation block
+    /// position inside the desk or overlapping another, the robot's base inside the desk.
+    /// Each is (field, message).
+    pub fn layout_problems(&self) -> Vec<(String, String)> {
+        use rapier3d::parry::query;
+        use rapier3d::parry::shape::{Cuboid, Shape};
+        let desk: Vec<(String, &Collider)> = self
+            .desk
+            .urdf
+            .colliders
+            .iter()
+            .flat_map(|(link, hs)| hs.iter().map(move |h| (link.clone(), h)))
+            .filter_map(|(link, h)| self.phys.colliders.get(*h).map(|c| (link, c)))
+            .collect();
+        let hits = |pose: &Pose, shape: &dyn Shape| -> Option<String> {
+            desk.iter()
+                .find(|(_, c)| {
+                    query::intersection_test(c.position(), c.shape(), pose, shape)
+                        .map(|r| r.intersecting)
+                        .unwrap_or(false)
+                })
+                .map(|(link, _)| link.clone())
+        };
+        let mut out = Vec::new();
+        // The largest block, 2 mm smaller: resting on a surface is touching, not inside.
+        let mut half = [0.0f32; 3];
+        for b in &self.blocks {
+            for k in 0..3 {
+                half[k] = half[k].max(b.half_extents[k] - 0.002);
+            }
+        }
+        let block = Cuboid::new(Vector::new(half[0], half[1], half[2]));
+        if let Some(e) = &self.scene.eval {
+            let spots = [
+                ("eval.table[0]", e.table[0]),
+                ("eval.table[1]", e.table[1]),
+                ("eval.slider_left", e.slider_left),
+                ("eval.slider_right", e.slider_right),
+            ];
+            let yaw = quat_from_euler([0.0, 0.0, std::f32::consts::FRAC_PI_2]);
+            let pose = |p: [f32; 3]| Pose::from_parts(Vector::from(p), yaw);
+            for (i, (field, p)) in spots.iter().enumerate() {
+                if let Some(link) = hits(&pose(*p), &block) {
+                    out.push((
+                        field.to_string(),
+                        format!("a block at {p:?} is inside the desk (link `{link}`): expected a free spot on a surface"),
+                    ));
+                }
+                for (other, q) in &spots[..i] {
+                    let overlap = query::intersection_test(&pose(*p), &block, &pose(*q), &block)
+                        .map(|r| r.intersecting)
+                        .unwrap_or(false);
+                    if overlap {
+                        out.push((
+                            field.to_string(),
+                            format!("a block at {p:?} overlaps the block at `{other}` {q:?}"),
+                        ));
+                    }
+                }
+            }
+        }
+        // At the neutral pose no part of the robot may be in the desk: a base placed inside it
+        // is the usual cause.
+        'links: for (link, hs) in &self.robot_urdf.colliders {
+            for h in hs {
+                let Some(c) = self.phys.colliders.get(*h) else {
+                    continue;
+                };
+                if let Some(desk_link) = hits(c.position(), c.shape()) {
+                    out.push((
+                        "robot.base_position".to_string(),
+                        format!(
+                            "with the base at {:?} the robot's `{link}` is inside the desk (link `{desk_link}`) in the neutral pose",
+                            self.scene.robot.base_position
+                        ),
+                    ));
+                    break 'links;
+                }
+            }
+        }
+        out
+    }
+
     /// The world pose of every body, named for a transform tree: `robot/LINK`, `desk/LINK`
     /// and `block/NAME`, in a fixed order (robot links, desk links, blocks in scene order).
     pub fn body_poses(&self) -> Vec<(String, Pose)> {
