@@ -635,8 +635,8 @@ impl World {
         // The largest block, 2 mm smaller: resting on a surface is touching, not inside.
         let mut half = [0.0f32; 3];
         for b in &self.blocks {
-            for k in 0..3 {
-                half[k] = half[k].max(b.half_extents[k] - 0.002);
+            for (h, e) in half.iter_mut().zip(b.half_extents) {
+                *h = h.max(e - 0.002);
             }
         }
         let block = Cuboid::new(Vector::new(half[0], half[1], half[2]));
