@@ -405,10 +405,282 @@ impl Scene {
             .display_path(&format!("calvin_{}.toml", self.name))
     }
 
+    /// Every number of the scene with the magnitude it may have: (field, values, limit, what).
+    /// Huge or non-finite values turn into NaN inside the physics, so they are refused here.
+    fn numbers(&self) -> Vec<(String, Vec<f32>, f32, &'static str)> {
+        const M: f32 = 100.0; // metres: the world is a room, not a planet
+        const ANGLE: f32 = 10.0; // radians
+        const HIGH: f32 = 1e7; // gains, forces, frequencies
+        let (r, c, d, p) = (&self.robot, &self.robot.control, &self.desk, &self.physics);
+        let mut v: Vec<(String, Vec<f32>, f32, &'static str)> = vec![
+            ("physics.gravity".into(), p.gravity.to_vec(), 1000.0, "m/s²"),
+            (
+                "physics.length_unit".into(),
+                vec![p.length_unit],
+                M,
+                "metres",
+            ),
+            (
+                "physics.contact_natural_frequency".into(),
+                vec![p.contact_natural_frequency],
+                HIGH,
+                "Hz",
+            ),
+            (
+                "physics.static_contact_natural_frequency".into(),
+                vec![p.static_contact_natural_frequency],
+                HIGH,
+                "Hz",
+            ),
+            (
+                "physics.contact_distance".into(),
+                vec![p.contact_distance],
+                1.0,
+                "metres",
+            ),
+            (
+                "robot.base_position".into(),
+                r.base_position.to_vec(),
+                M,
+                "metres",
+            ),
+            ("robot.base_yaw".into(), vec![r.base_yaw], ANGLE, "radians"),
+            (
+                "robot.neutral_joints".into(),
+                r.neutral_joints.to_vec(),
+                ANGLE,
+                "radians",
+            ),
+            (
+                "robot.control.ik_lower".into(),
+                c.ik_lower.to_vec(),
+                ANGLE,
+                "radians",
+            ),
+            (
+                "robot.control.ik_upper".into(),
+                c.ik_upper.to_vec(),
+                ANGLE,
+                "radians",
+            ),
+            (
+                "robot.control.max_rel_pos".into(),
+                vec![c.max_rel_pos],
+                1.0,
+                "metres",
+            ),
+            (
+                "robot.control.max_rel_orn".into(),
+                vec![c.max_rel_orn],
+                ANGLE,
+                "radians",
+            ),
+            (
+                "robot.control.arm_stiffness".into(),
+                vec![c.arm_stiffness],
+                HIGH,
+                "a gain",
+            ),
+            (
+                "robot.control.arm_damping".into(),
+                vec![c.arm_damping],
+                HIGH,
+                "a gain",
+            ),
+            (
+                "robot.control.arm_max_force".into(),
+                vec![c.arm_max_force],
+                HIGH,
+                "N·m",
+            ),
+            (
+                "robot.control.gripper_open_width".into(),
+                vec![c.gripper_open_width],
+                1.0,
+                "metres",
+            ),
+            (
+                "robot.control.gripper_open_force".into(),
+                vec![c.gripper_open_force],
+                HIGH,
+                "newtons",
+            ),
+            (
+                "robot.control.gripper_close_force".into(),
+                vec![c.gripper_close_force],
+                HIGH,
+                "newtons",
+            ),
+            (
+                "robot.control.friction".into(),
+                vec![c.friction],
+                100.0,
+                "a coefficient",
+            ),
+            (
+                "robot.control.finger_friction".into(),
+                vec![c.finger_friction],
+                100.0,
+                "a coefficient",
+            ),
+            ("desk.position".into(), d.position.to_vec(), M, "metres"),
+            (
+                "desk.color".into(),
+                d.color.to_vec(),
+                1.0,
+                "a colour in 0-1",
+            ),
+            (
+                "desk.front_color".into(),
+                d.front_color.to_vec(),
+                1.0,
+                "a colour in 0-1",
+            ),
+            (
+                "desk.friction".into(),
+                vec![d.friction],
+                100.0,
+                "a coefficient",
+            ),
+            (
+                "desk.parts.brake_force".into(),
+                vec![d.parts.brake_force],
+                HIGH,
+                "newtons",
+            ),
+            (
+                "desk.parts.button_force".into(),
+                vec![d.parts.button_force],
+                HIGH,
+                "newtons",
+            ),
+            (
+                "desk.parts.button_stiffness".into(),
+                vec![d.parts.button_stiffness],
+                HIGH,
+                "N/m",
+            ),
+            (
+                "desk.lights.led_on".into(),
+                d.lights.led_on.to_vec(),
+                1.0,
+                "a colour in 0-1",
+            ),
+            (
+                "desk.lights.bulb_on".into(),
+                d.lights.bulb_on.to_vec(),
+                1.0,
+                "a colour in 0-1",
+            ),
+            (
+                "desk.lights.off".into(),
+                d.lights.off.to_vec(),
+                1.0,
+                "a colour in 0-1",
+            ),
+        ];
+        for (i, b) in self.blocks.iter().enumerate() {
+            v.push((
+                format!("blocks[{i}].color"),
+                b.color.to_vec(),
+                1.0,
+                "a colour in 0-1",
+            ));
+            v.push((format!("blocks[{i}].mass"), vec![b.mass], 1000.0, "kg"));
+            v.push((
+                format!("blocks[{i}].friction"),
+                vec![b.friction],
+                100.0,
+                "a coefficient",
+            ));
+        }
+        for (n, s) in &self.surfaces {
+            v.push((format!("surfaces.{n}.min"), s.min.to_vec(), M, "metres"));
+            v.push((format!("surfaces.{n}.max"), s.max.to_vec(), M, "metres"));
+        }
+        for (n, cam) in &self.cameras {
+            for (f, x) in [("eye", cam.eye), ("target", cam.target), ("up", cam.up)] {
+                if let Some(x) = x {
+                    v.push((format!("cameras.{n}.{f}"), x.to_vec(), M, "metres"));
+                }
+            }
+            v.push((format!("cameras.{n}.near"), vec![cam.near], M, "metres"));
+            v.push((format!("cameras.{n}.far"), vec![cam.far], 1e4, "metres"));
+        }
+        if let Some(e) = &self.eval {
+            v.push((
+                "eval.tcp_position".into(),
+                e.tcp_position.to_vec(),
+                M,
+                "metres",
+            ));
+            v.push((
+                "eval.tcp_euler".into(),
+                e.tcp_euler.to_vec(),
+                ANGLE,
+                "radians",
+            ));
+            v.push((
+                "eval.gripper_width".into(),
+                vec![e.gripper_width],
+                1.0,
+                "metres",
+            ));
+            v.push(("eval.joints".into(), e.joints.to_vec(), ANGLE, "radians"));
+            v.push((
+                "eval.slider_left".into(),
+                e.slider_left.to_vec(),
+                M,
+                "metres",
+            ));
+            v.push((
+                "eval.slider_right".into(),
+                e.slider_right.to_vec(),
+                M,
+                "metres",
+            ));
+            v.push(("eval.table[0]".into(), e.table[0].to_vec(), M, "metres"));
+            v.push(("eval.table[1]".into(), e.table[1].to_vec(), M, "metres"));
+        }
+        v
+    }
+
     /// Values that parse but make no sense, as (field, message), all of them.
     pub(crate) fn value_problems(&self) -> Vec<(String, String)> {
         let mut out: Vec<(String, String)> = Vec::new();
         let mut bad = |field: &str, message: String| out.push((field.to_string(), message));
+        for (field, values, limit, what) in self.numbers() {
+            if let Some((i, v)) = values
+                .iter()
+                .enumerate()
+                .find(|(_, v)| !(v.is_finite() && v.abs() <= limit))
+            {
+                let at = if values.len() > 1 {
+                    format!("{field}[{i}]")
+                } else {
+                    field.clone()
+                };
+                bad(&at, format!("expected {what} within ±{limit}, got {v}"));
+            }
+        }
+        let c = &self.robot.control;
+        for (field, joints) in [
+            ("robot.neutral_joints", Some(&self.robot.neutral_joints)),
+            ("eval.joints", self.eval.as_ref().map(|e| &e.joints)),
+        ] {
+            let Some(joints) = joints else { continue };
+            for (i, q) in joints.iter().enumerate() {
+                if !(c.ik_lower[i]..=c.ik_upper[i]).contains(q) {
+                    bad(
+                        &format!("{field}[{i}]"),
+                        format!(
+                            "expected an angle within the joint's limits [{}, {}] (robot.control.ik_lower / ik_upper), got {q}",
+                            c.ik_lower[i], c.ik_upper[i]
+                        ),
+                    );
+                }
+            }
+        }
         let p = &self.physics;
         if !(p.timestep.is_finite() && p.timestep > 0.0 && p.timestep <= 0.05) {
             bad(

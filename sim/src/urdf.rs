@@ -73,6 +73,7 @@ pub fn parse(path: &Path, text: &str) -> Result<urdf_rs::Robot> {
         path: path.to_path_buf(),
         message: format!("cannot parse URDF: {e}"),
     })?;
+    check_numbers(path, &robot)?;
     for link in &robot.links {
         let geoms = link
             .collision
@@ -93,6 +94,105 @@ pub fn parse(path: &Path, text: &str) -> Result<urdf_rs::Robot> {
         }
     }
     Ok(robot)
+}
+
+/// Refuses numbers the physics cannot take (they become NaN or trip its assertions) and joints
+/// that name links the file does not have; rapier3d-urdf would panic on either.
+fn check_numbers(path: &Path, robot: &urdf_rs::Robot) -> Result<()> {
+    let bad = |what: String, message: &str| SimError::Urdf {
+        path: path.to_path_buf(),
+        message: format!("{what}: {message}"),
+    };
+    let finite = |what: String, values: &[f64], limit: f64| -> Result<()> {
+        match values.iter().find(|v| !(v.is_finite() && v.abs() <= limit)) {
+            Some(v) => Err(bad(
+                what,
+                &format!("expected numbers within ±{limit}, got {v}"),
+            )),
+            None => Ok(()),
+        }
+    };
+    let pose = |what: String, o: &urdf_rs::Pose| -> Result<()> {
+        finite(format!("{what} origin xyz"), &o.xyz[..], 100.0)?;
+        finite(format!("{what} origin rpy"), &o.rpy[..], 100.0)
+    };
+    let geometry = |what: String, g: &urdf_rs::Geometry| -> Result<()> {
+        let sizes: Vec<f64> = match g {
+            urdf_rs::Geometry::Box { size } => size.to_vec(),
+            urdf_rs::Geometry::Cylinder { radius, length }
+            | urdf_rs::Geometry::Capsule { radius, length } => vec![*radius, *length],
+            urdf_rs::Geometry::Sphere { radius } => vec![*radius],
+            urdf_rs::Geometry::Mesh { .. } => Vec::new(),
+        };
+        if sizes
+            .iter()
+            .any(|v| !(v.is_finite() && *v > 0.0 && *v <= 100.0))
+        {
+            return Err(bad(
+                what,
+                &format!("expected sizes in (0, 100] m, got {sizes:?}"),
+            ));
+        }
+        Ok(())
+    };
+    let links: std::collections::BTreeSet<&str> =
+        robot.links.iter().map(|l| l.name.as_str()).collect();
+    for l in &robot.links {
+        let i = &l.inertial;
+        pose(format!("link `{}` inertial", l.name), &i.origin)?;
+        finite(format!("link `{}` mass", l.name), &[i.mass.value], 1e6)?;
+        if i.mass.value < 0.0 {
+            return Err(bad(
+                format!("link `{}` mass", l.name),
+                "expected a mass >= 0",
+            ));
+        }
+        let t = &i.inertia;
+        finite(
+            format!("link `{}` inertia", l.name),
+            &[t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz],
+            1e6,
+        )?;
+        for (k, c) in l.collision.iter().enumerate() {
+            pose(format!("link `{}` collision {k}", l.name), &c.origin)?;
+            geometry(format!("link `{}` collision {k}", l.name), &c.geometry)?;
+        }
+        for (k, v) in l.visual.iter().enumerate() {
+            pose(format!("link `{}` visual {k}", l.name), &v.origin)?;
+            geometry(format!("link `{}` visual {k}", l.name), &v.geometry)?;
+        }
+    }
+    for j in &robot.joints {
+        let what = format!("joint `{}`", j.name);
+        for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {
+            if !links.contains(link.as_str()) {
+                return Err(bad(
+                    what.clone(),
+                    &format!("{role} link `{link}` is not a link of this file"),
+                ));
+            }
+        }
+        pose(what.clone(), &j.origin)?;
+        let axis = &j.axis.xyz[..];
+        finite(format!("{what} axis"), axis, 1e3)?;
+        if axis.iter().all(|v| *v == 0.0) {
+            return Err(bad(format!("{what} axis"), "expected a non-zero axis"));
+        }
+        let lim = &j.limit;
+        finite(
+            format!("{what} limit"),
+            &[lim.lower, lim.upper, lim.effort, lim.velocity],
+            1e9,
+        )?;
+        let moving = matches!(
+            j.joint_type,
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
+        );
+        if moving && lim.lower > lim.upper {
+            return Err(bad(format!("{what} limit"), "lower above upper"));
+        }
+    }
+    Ok(())
 }
 
 fn visual_geometry(g: &urdf_rs::Geometry) -> Option<VisualGeometry> {
