@@ -15,7 +15,7 @@ const LINE: u32 = 10;
 const TEXT_LINES: u32 = 3;
 
 /// Draws `text` with the 8x8 bitmap font at (x, y), clipped to the image.
-fn draw_text(img: &mut RgbImage, x: u32, y: u32, text: &str, color: Rgb<u8>) {
+pub(crate) fn draw_text(img: &mut RgbImage, x: u32, y: u32, text: &str, color: Rgb<u8>) {
     for (i, c) in text.chars().enumerate() {
         let glyph = font8x8::BASIC_FONTS
             .get(c)

@@ -17,6 +17,7 @@ pub mod export;
 pub mod files;
 pub mod gates;
 pub mod images;
+pub mod preview;
 pub mod record;
 pub mod replay;
 pub mod reports;

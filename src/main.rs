@@ -139,11 +139,18 @@ enum Command {
     },
     /// Render every camera of a scene: PNG colour, .npy depth, 16-bit PNG depth, cameras.json.
     Render {
+        /// Scene to render (a bundled name or a .toml path); the same as --scene.
+        #[arg(value_name = "SCENE", conflicts_with = "scene")]
+        file: Option<String>,
         #[command(flatten)]
         state: StartArgs,
         /// Output folder (created if missing).
         #[arg(long)]
         out: PathBuf,
+        /// Also write grid.png: N seeded random layouts (seeds S, S+1, ...) from the overview
+        /// camera, side by side.
+        #[arg(long, value_name = "N")]
+        grid: Option<usize>,
     },
 }
 
@@ -410,7 +417,17 @@ fn run(cli: Cli) -> Result<()> {
             playtable::run::print_table(&report);
             finish_report(&report, &opts.out, &report_args)
         }
-        Command::Render { state, out } => render(&state, &out),
+        Command::Render {
+            file,
+            mut state,
+            out,
+            grid,
+        } => {
+            if let Some(f) = file {
+                state.scene = f;
+            }
+            render(&state, &out, grid)
+        }
     }
 }
 
@@ -987,10 +1004,11 @@ fn doctor(spec: &str) -> Result<()> {
     Ok(())
 }
 
-fn render(start: &StartArgs, out: &Path) -> Result<()> {
+fn render(start: &StartArgs, out: &Path, grid: Option<usize>) -> Result<()> {
     let mut env = load_env(&start.scene, true)?;
     reset_world(&mut env.world, start.reset.as_deref(), start.seed)?;
     let images = env.render()?;
+    let overview = playtable::preview::overview(&mut env)?;
     std::fs::create_dir_all(out)
         .with_context(|| format!("{}: cannot create folder", out.display()))?;
     let id = env
@@ -1035,6 +1053,27 @@ fn render(start: &StartArgs, out: &Path) -> Result<()> {
             im.name,
             im.name,
             im.name
+        );
+    }
+    images::write_rgb_png(&out.join("overview.png"), &overview)?;
+    println!("{}: overview.png (the whole desk and robot)", out.display());
+    if let Some(n) = grid {
+        anyhow::ensure!(
+            (1..=64).contains(&n),
+            "--grid {n}: expected 1 to 64 layouts"
+        );
+        let sheet = playtable::preview::grid(&mut env, n, start.seed)?;
+        let path = out.join("grid.png");
+        files::write_atomically(&path, |w| {
+            let mut buf = std::io::Cursor::new(Vec::new());
+            sheet.write_to(&mut buf, image::ImageFormat::Png)?;
+            Ok(w.write_all(buf.get_ref())?)
+        })?;
+        println!(
+            "{}: grid.png ({n} layouts, seeds {}..{})",
+            out.display(),
+            start.seed,
+            start.seed + n as u64 - 1
         );
     }
     println!("{}: cameras.json (renderer: {id})", out.display());

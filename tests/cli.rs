@@ -330,3 +330,38 @@ fn tasks_explain_reports_each_verdict_and_its_reason() {
     let list = playtable(&["tasks", "list"]);
     assert_eq!(String::from_utf8_lossy(&list.stdout).lines().count(), 34);
 }
+
+#[test]
+fn render_writes_an_overview_and_a_layout_grid() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("preview");
+    let o = playtable(&[
+        "render",
+        "D",
+        "--seed",
+        "5",
+        "--grid",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let overview = image::open(out.join("overview.png")).unwrap().to_rgb8();
+    assert_eq!(overview.dimensions(), (480, 360));
+    // Wood, blocks and floor: many colours, not an empty frame.
+    let mut colours: Vec<[u8; 3]> = overview.pixels().map(|p| p.0).collect();
+    colours.sort_unstable();
+    colours.dedup();
+    assert!(colours.len() > 100, "{} colours", colours.len());
+    let grid = image::open(out.join("grid.png")).unwrap().to_rgb8();
+    // 3 layouts in 2 columns and 2 rows of half-size tiles.
+    assert_eq!(grid.dimensions(), (480, 360));
+    let tile = |k: u32| {
+        image::imageops::crop_imm(&grid, (k % 2) * 240, (k / 2) * 180 + 20, 240, 160).to_image()
+    };
+    assert_ne!(tile(0), tile(1), "different seeds give different layouts");
+    assert!(
+        tile(3).pixels().all(|p| p.0 == [24, 24, 24]),
+        "the fourth cell is empty"
+    );
+}
