@@ -45,6 +45,19 @@ pub struct CameraImage {
     pub frame: Frame,
 }
 
+impl CameraImage {
+    /// The image as a policy sees it.
+    pub fn view(&self) -> playtable_policy::CameraObs<'_> {
+        playtable_policy::CameraObs {
+            name: &self.name,
+            width: self.frame.width,
+            height: self.frame.height,
+            rgb: &self.frame.rgb,
+            depth: &self.frame.depth,
+        }
+    }
+}
+
 /// The world and, optionally, a renderer for its cameras.
 pub struct Env {
     /// The physics world.

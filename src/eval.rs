@@ -97,16 +97,7 @@ pub fn run_chain(
                 None => {
                     let r = world.robot_obs();
                     let s = world.scene_obs();
-                    let views: Vec<CameraObs<'_>> = images
-                        .iter()
-                        .map(|im| CameraObs {
-                            name: &im.name,
-                            width: im.frame.width,
-                            height: im.frame.height,
-                            rgb: &im.frame.rgb,
-                            depth: &im.frame.depth,
-                        })
-                        .collect();
+                    let views: Vec<CameraObs<'_>> = images.iter().map(|im| im.view()).collect();
                     let obs = Observation {
                         robot_obs: &r,
                         scene_obs: &s,

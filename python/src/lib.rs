@@ -148,16 +148,7 @@ impl World {
     /// `{"rgb_obs": {...}, "depth_obs": {...}}` for every camera; empty without a renderer.
     fn images<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let images: Vec<CameraImage> = self.env.camera_images().map_err(runtime_error)?;
-        let views: Vec<CameraObs<'_>> = images
-            .iter()
-            .map(|im| CameraObs {
-                name: &im.name,
-                width: im.frame.width,
-                height: im.frame.height,
-                rgb: &im.frame.rgb,
-                depth: &im.frame.depth,
-            })
-            .collect();
+        let views: Vec<CameraObs<'_>> = images.iter().map(|im| im.view()).collect();
         let d = PyDict::new(py);
         add_images(py, &d, &views)?;
         Ok(d)
