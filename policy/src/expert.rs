@@ -35,7 +35,12 @@ pub struct Scripted {
     from: (Vector, Rotation),
     planned: bool,
     last_gripper: f32,
+    /// Plans made again this subtask because the last one ran out without success.
+    replans: u32,
 }
+
+/// Fresh plans per subtask after the first one ran out (a missed grasp, a block that slid).
+const MAX_REPLANS: u32 = 3;
 
 impl Default for Scripted {
     fn default() -> Self {
@@ -70,6 +75,7 @@ impl Scripted {
             from: (Vector::ZERO, Rotation::IDENTITY),
             planned: false,
             last_gripper: OPEN,
+            replans: 0,
         }
     }
 
@@ -438,10 +444,13 @@ impl Scripted {
                 // Push to just short of the threshold, then back off: the door coasts past it
                 // untouched (4 N of friction on 1.5 kg).
                 // Carrying a block (a place may follow, which needs a hand touching nothing but
-                // the block): stop at the threshold and back off. Otherwise push the door all
+                // the block): stop the target 1.2 cm short of the threshold (the hand lags it)
+                // and back off, so the door crosses it coasting (on 18 chains with a slider move
+                // then a place, 4 mm short left the hand on the door in 12, 1.2 cm in 7, 2 cm in
+                // 9). Otherwise push the door all
                 // the way, so the compartment is fully open for the next grasp.
                 let travel = if Scripted::carried_block(world).is_some() {
-                    delta.abs() - 0.004
+                    delta.abs() - 0.012
                 } else {
                     let q = world.scene_obs()[0];
                     let [lo, hi] = world.part_ranges()[0];
@@ -491,10 +500,20 @@ impl Policy for Scripted {
         self.index = 0;
         self.step_in_waypoint = 0;
         self.planned = false;
+        self.replans = 0;
     }
 
     fn step(&mut self, obs: &Observation<'_>, instruction: &str) -> Action {
         let world = obs.world;
+        // Still asked to act after the whole plan: it did not work; look again and replan from
+        // where things are now.
+        if self.planned && self.index >= self.plan.len() && self.replans < MAX_REPLANS {
+            self.replans += 1;
+            self.planned = false;
+            self.plan.clear();
+            self.index = 0;
+            self.step_in_waypoint = 0;
+        }
         if !self.planned {
             self.planned = true;
             self.from = (
