@@ -14,6 +14,8 @@ const TRAVEL_Z: f32 = 0.60;
 /// Largest TCP move per control step along a planned path (m).
 const SPEED: f32 = 0.015;
 const OPEN: f32 = 1.0;
+/// How far short of the drawer's threshold a carrying hand stops pulling.
+const SHORT_PULL: f32 = 0.03;
 const CLOSE: f32 = -1.0;
 
 #[derive(Debug, Clone, Copy)]
@@ -420,7 +422,14 @@ impl Scripted {
                 let r = down(0.0, 0.0);
                 let q = world.scene_obs()[1];
                 let (side, travel) = if *delta > 0.0 {
-                    (1.0, delta + 0.035)
+                    if Scripted::carried_block(world).is_some() {
+                        // A place follows, which must start with a hand on nothing but the
+                        // block: stop the hand short and let the drawer coast past the
+                        // threshold.
+                        (1.0, delta - SHORT_PULL)
+                    } else {
+                        (1.0, delta + 0.035)
+                    }
                 } else {
                     (-1.0, (-delta + 0.035).min(q + 0.01))
                 };
