@@ -276,8 +276,18 @@ pub fn eval_with(o: &EvalOptions, make: &PolicyFactory<'_>) -> Result<serde_json
     remove_partials(&recordings);
     let hash = id.scene_hash.clone();
     let mut renderers = Vec::new();
-    if render || o.record != RecordMode::None {
+    let mut record = o.record;
+    if render || record == RecordMode::All {
         renderers.push(Renderer::new().context("no renderer: run `playtable doctor`")?);
+    } else if record == RecordMode::Failures {
+        // The default: a machine that cannot render still scores the policy.
+        match Renderer::new() {
+            Ok(r) => renderers.push(r),
+            Err(e) => {
+                eprintln!("warning: failed chains are not recorded: {e} (`playtable doctor` says more; --record none silences this)");
+                record = RecordMode::None;
+            }
+        }
     }
     let renderer_id = renderers.first().map(|r| r.identity().to_string());
     let record_all = o.record == RecordMode::All;
@@ -325,7 +335,7 @@ pub fn eval_with(o: &EvalOptions, make: &PolicyFactory<'_>) -> Result<serde_json
         Ok(())
     })?;
     let _ = std::fs::remove_file(&progress_path);
-    if o.record == RecordMode::Failures {
+    if record == RecordMode::Failures {
         record_failures(&job, &pool, &results)?;
     }
     let report = results_json(&id, &score(&results), wall, new_steps, renderer_id);

@@ -482,3 +482,35 @@ fn failure_recordings_are_limited_and_resume_redoes_a_cut_one() {
         "--verify",
     ]));
 }
+
+#[test]
+fn without_a_renderer_eval_still_scores_and_says_failures_are_not_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let run = |record: &str| {
+        Command::new(env!("CARGO_BIN_EXE_playtable"))
+            .args([
+                "eval", "--policy", "noop", "--chains", "1", "--record", record,
+            ])
+            .arg("--out")
+            .arg(&out)
+            // No such adapter on Linux: as on a machine without Mesa.
+            .env("WGPU_BACKEND", "metal")
+            .output()
+            .unwrap()
+    };
+    let o = run("failures");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("warning: failed chains are not recorded"),
+        "{err}"
+    );
+    assert!(out.join("results.json").exists());
+    assert!(!out.join("recordings/chain_0000.mcap").exists());
+    // Asking for every chain to be recorded cannot be done: an error.
+    std::fs::remove_dir_all(&out).unwrap();
+    let o = run("all");
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no renderer"));
+}
