@@ -93,6 +93,13 @@ impl Env {
         render_cameras(&self.world, self.renderer.as_mut())
     }
 
+    /// Renders the world from cameras of one's own (a preview's), lit as the scene says.
+    pub fn render_views(&mut self, specs: &[CameraSpec]) -> Result<Vec<Frame>, EnvError> {
+        let renderer = self.renderer.as_mut().ok_or(EnvError::NoRenderer)?;
+        set_scene_lighting(renderer, &self.world);
+        Ok(renderer.render(&items(&self.world), specs)?)
+    }
+
     /// Renders every camera of the scene.
     pub fn render(&mut self) -> Result<Vec<CameraImage>, EnvError> {
         let renderer = self.renderer.as_mut().ok_or(EnvError::NoRenderer)?;
@@ -110,12 +117,22 @@ pub fn render_cameras(
     };
     let cams = camera_specs(world)?;
     let specs: Vec<CameraSpec> = cams.iter().map(|(_, s)| *s).collect();
+    set_scene_lighting(renderer, world);
     let frames = renderer.render(&items(world), &specs)?;
     Ok(cams
         .into_iter()
         .zip(frames)
         .map(|((name, spec), frame)| CameraImage { name, spec, frame })
         .collect())
+}
+
+/// Lights the renderer as the world's scene says (`[lighting]`, varied by `eval --vary`).
+pub fn set_scene_lighting(renderer: &mut Renderer, world: &World) {
+    let l = &world.scene.lighting;
+    renderer.set_lighting(playtable_render::Lighting {
+        toward_light: l.toward_light,
+        ambient: l.ambient,
+    });
 }
 
 /// The world's visuals as renderer items.

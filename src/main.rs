@@ -206,6 +206,9 @@ struct EvalArgs {
     /// With `--record failures`, record at most this many (the first failed chains by index).
     #[arg(long, default_value_t = 10)]
     max_recordings: usize,
+    /// Apply the scene's seeded visual [variation] to each chain (seeded by seed and chain).
+    #[arg(long)]
+    vary: bool,
     #[command(flatten)]
     report: ReportArgs,
 }
@@ -386,6 +389,7 @@ fn run(cli: Cli) -> Result<()> {
                 out,
                 record,
                 max_recordings,
+                vary,
                 report: report_args,
             } = *args;
             let out = out.context("--out DIR is required")?;
@@ -412,6 +416,7 @@ fn run(cli: Cli) -> Result<()> {
                 record,
                 max_recordings,
                 scene_spec,
+                vary,
             };
             let report = playtable::run::eval(&opts)?;
             playtable::run::print_table(&report);
@@ -540,6 +545,7 @@ fn rollout(
                 policy: "actions".into(),
                 playtable_version: env!("CARGO_PKG_VERSION").into(),
                 renderer: env.renderer().map(|r| r.identity().to_string()),
+                variation_seed: None,
             };
             Some(playtable::record::Recorder::create(
                 path,
@@ -1098,6 +1104,7 @@ fn bench(spec: &str, steps: usize, with_render: bool, with_record: bool) -> Resu
             policy: "bench".into(),
             playtable_version: env!("CARGO_PKG_VERSION").into(),
             renderer: None,
+            variation_seed: None,
         };
         Some(playtable::record::Recorder::create(
             &record_path,

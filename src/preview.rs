@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use image::{Rgb, RgbImage};
 use playtable_render::{CameraSpec, Frame, Lens};
 
-use crate::env::{items, Env};
+use crate::env::Env;
 use crate::export::draw_text;
 
 /// Size of the overview image.
@@ -30,9 +30,7 @@ pub fn overview_camera(env: &Env) -> CameraSpec {
 /// Renders the overview camera at the world's current state.
 pub fn overview(env: &mut Env) -> Result<Frame> {
     let spec = overview_camera(env);
-    let scene_items = items(&env.world);
-    let renderer = env.renderer_mut().context("no renderer")?;
-    let mut frames = renderer.render(&scene_items, &[spec])?;
+    let mut frames = env.render_views(&[spec])?;
     frames.pop().context("the renderer returned no image")
 }
 

@@ -103,6 +103,9 @@ pub struct RecordingMeta {
     pub playtable_version: String,
     /// Renderer that made the images (adapter, backend, driver), if any.
     pub renderer: Option<String>,
+    /// The scene's `[variation]` as drawn with this seed (`eval --vary`), if any.
+    #[serde(default)]
+    pub variation_seed: Option<u64>,
 }
 
 /// Name of the metadata record and of its JSON key.
@@ -210,6 +213,9 @@ impl Recorder {
         );
         if let Some(r) = &meta.renderer {
             fields.insert("renderer".to_string(), r.clone());
+        }
+        if let Some(v) = meta.variation_seed {
+            fields.insert("variation_seed".to_string(), v.to_string());
         }
         let w = rec.writer()?;
         w.write_metadata(&mcap::records::Metadata {

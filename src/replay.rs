@@ -194,7 +194,10 @@ impl Recording {
                 found: hash,
             });
         }
-        Ok(scene)
+        Ok(match self.meta.variation_seed {
+            Some(v) => scene.varied(v),
+            None => scene,
+        })
     }
 
     /// A fresh world of the recorded scene at the recorded step 0.

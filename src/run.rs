@@ -70,6 +70,9 @@ pub struct RunId {
     pub shard: Option<(usize, usize)>,
     /// Whether cameras were rendered.
     pub render: bool,
+    /// Whether each chain saw its seeded visual variation (`--vary`).
+    #[serde(default)]
+    pub vary: bool,
 }
 
 /// FNV-1a of bytes, hex.
@@ -126,6 +129,8 @@ pub struct EvalOptions {
     pub max_recordings: usize,
     /// How the scene was named (a bundled name or a path), for recordings to find it again.
     pub scene_spec: String,
+    /// Apply the scene's `[variation]` per chain, seeded by (seed, chain index).
+    pub vary: bool,
 }
 
 /// The seed of chain `index`'s policy in a run with seed `seed`.
@@ -205,7 +210,14 @@ pub fn eval_with(o: &EvalOptions, make: &PolicyFactory<'_>) -> Result<serde_json
         chain_list_hash: fnv_hex(&[serde_json::to_string(&list)?.as_bytes()]),
         shard: o.shard,
         render,
+        vary: o.vary,
     };
+    if o.vary && o.scene.variation.is_none() {
+        bail!(
+            "--vary: scene `{}` declares no [variation] (docs/scenes.md describes it)",
+            o.scene.name
+        );
+    }
     std::fs::create_dir_all(&o.out)
         .with_context(|| format!("{}: cannot create folder", o.out.display()))?;
     let run_path = o.out.join("run.json");
@@ -376,8 +388,13 @@ impl ChainJob<'_> {
         }
         let mut policy = (self.make)(i)?;
         let chain = &self.list[i];
+        let variation_seed = o.vary.then(|| chain_seed(o.seed, i));
+        let scene = match variation_seed {
+            Some(v) => o.scene.varied(v),
+            None => o.scene.clone(),
+        };
         let mut recorder = if record {
-            let world = playtable_sim::World::new(&o.scene)?;
+            let world = playtable_sim::World::new(&scene)?;
             let (robot_obs, scene_obs) = crate::eval::chain_start(&world, chain)?;
             let meta = RecordingMeta {
                 scene: o.scene_spec.clone(),
@@ -396,17 +413,18 @@ impl ChainJob<'_> {
                 policy: o.policy.clone(),
                 playtable_version: env!("CARGO_PKG_VERSION").to_string(),
                 renderer: self.renderer_id.map(String::from),
+                variation_seed,
             };
             Some(Recorder::create(
                 &recording_path(&o.out, i),
                 &meta,
-                o.scene.control_period(),
+                scene.control_period(),
             )?)
         } else {
             None
         };
         let r = run_chain(
-            &o.scene,
+            &scene,
             self.table,
             i,
             chain,

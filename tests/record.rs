@@ -335,6 +335,7 @@ fn an_unfinished_recording_never_passes_for_a_complete_one() {
         policy: "test".into(),
         playtable_version: "test".into(),
         renderer: None,
+        variation_seed: None,
     };
     let mut rec = Recorder::create(&path, &meta, scene.control_period()).unwrap();
     rec.observation(0, &world, &[]).unwrap();
@@ -513,4 +514,64 @@ fn without_a_renderer_eval_still_scores_and_says_failures_are_not_recorded() {
     let o = run("all");
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no renderer"));
+}
+
+#[test]
+fn varied_chains_look_different_score_the_same_and_replay() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, vary: bool| {
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "eval", "--policy", "scripted", "--chains", "2", "--record", "all",
+        ];
+        if vary {
+            args.push("--vary");
+        }
+        args.extend(["--out", out.to_str().unwrap()]);
+        ok(&playtable(&args));
+        out
+    };
+    let (plain, varied) = (run("plain", false), run("varied", true));
+    // The privileged expert does not look at images: the same chains, step for step.
+    assert_eq!(
+        std::fs::read(plain.join("chains.jsonl")).unwrap(),
+        std::fs::read(varied.join("chains.jsonl")).unwrap()
+    );
+    let first_image = |dir: &Path, chain: usize| {
+        let rec = playtable::replay::Recording::open(
+            &dir.join(format!("recordings/chain_{chain:04}.mcap")),
+        )
+        .unwrap();
+        rec.images("static").unwrap().remove(0).2
+    };
+    assert_ne!(
+        first_image(&plain, 0),
+        first_image(&varied, 0),
+        "variation changes the pixels"
+    );
+    assert_ne!(
+        first_image(&varied, 0),
+        first_image(&varied, 1),
+        "each chain has its own draw"
+    );
+    let f = varied.join("recordings/chain_0001.mcap");
+    let info: serde_json::Value =
+        serde_json::from_str(&ok(&playtable(&["inspect", f.to_str().unwrap(), "--json"]))).unwrap();
+    assert!(info["meta"]["variation_seed"].as_u64().is_some());
+    ok(&playtable(&["replay", f.to_str().unwrap(), "--verify"]));
+    // A scene without [variation] cannot be varied.
+    let o = playtable(&[
+        "eval",
+        "--scene",
+        "A",
+        "--policy",
+        "noop",
+        "--chains",
+        "1",
+        "--vary",
+        "--out",
+        dir.path().join("a").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("declares no [variation]"));
 }

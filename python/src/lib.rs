@@ -377,6 +377,7 @@ fn evaluate<'py>(
         record: if temp { RecordMode::None } else { record },
         max_recordings,
         scene_spec: scene.to_string(),
+        vary: false,
     };
     let shared = Arc::new(Shared::default());
     let target: Py<PyAny> = policy.clone().unbind();

@@ -35,6 +35,12 @@ pub struct Scene {
     /// Reset positions of the evaluation protocol (spec 6.5).
     #[serde(default)]
     pub eval: Option<EvalConfig>,
+    /// The light of rendered images.
+    #[serde(default)]
+    pub lighting: LightingConfig,
+    /// Seeded visual variation applied per chain by `eval --vary`.
+    #[serde(default)]
+    pub variation: Option<VariationConfig>,
     /// Where the scene came from; relative asset paths resolve against it.
     #[serde(skip)]
     pub source: SceneSource,
@@ -326,6 +332,44 @@ pub struct EvalConfig {
     pub table: [[f32; 3]; 2],
 }
 
+/// The light of rendered images: one directional light plus ambient.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LightingConfig {
+    /// Direction toward the light, world frame.
+    pub toward_light: [f32; 3],
+    /// Share of ambient light, 0-1.
+    pub ambient: f32,
+}
+
+impl Default for LightingConfig {
+    /// The renderer's default: from above, in front of and to the right of the robot.
+    fn default() -> Self {
+        LightingConfig {
+            toward_light: [0.4, -0.5, 1.0],
+            ambient: 0.45,
+        }
+    }
+}
+
+/// Seeded visual variation, for robustness evaluation. Only what the cameras see changes, so the
+/// task checks and the physics are those of the plain scene.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VariationConfig {
+    /// Each block's colour is scaled by one factor in [1 - s, 1 + s] (then clamped to 0-1), so
+    /// its hue, and the instructions that name it, stay true. 0 to 0.5.
+    pub block_shade: f32,
+    /// Desk colours to draw from, each `[body, front]` (RGB 0-1); empty keeps the scene's.
+    pub desk_colors: Vec<[[f32; 3]; 2]>,
+    /// The light direction turns by up to this many degrees about a random axis. 0 to 90.
+    pub light_angle_deg: f32,
+    /// The ambient share is drawn from `[min, max]` (0-1); absent keeps the scene's.
+    pub ambient: Option<[f32; 2]>,
+    /// Fixed cameras' eye and target move by up to this many metres along each axis. 0 to 0.1.
+    pub camera_shift: f32,
+}
+
 /// A camera.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -392,6 +436,61 @@ impl Scene {
             (Some(scene), problems) if problems.is_empty() => Ok(scene),
             (_, problems) => Err(SimError::SceneInvalid(problems)),
         }
+    }
+
+    /// The scene as variation `seed` shows it (colours, light, fixed camera poses drawn from
+    /// `[variation]`); the scene itself when it declares none. The same seed gives the same
+    /// scene on every machine.
+    pub fn varied(&self, seed: u64) -> Scene {
+        use rand::{Rng, SeedableRng};
+        let mut out = self.clone();
+        let Some(v) = &self.variation else {
+            return out;
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        // Draws in a fixed order: blocks, desk, light, cameras (by name).
+        for b in &mut out.blocks {
+            let f = if v.block_shade > 0.0 {
+                rng.gen_range(1.0 - v.block_shade..=1.0 + v.block_shade)
+            } else {
+                1.0
+            };
+            b.color = b.color.map(|c| (c * f).clamp(0.0, 1.0));
+        }
+        if !v.desk_colors.is_empty() {
+            let [body, front] = v.desk_colors[rng.gen_range(0..v.desk_colors.len())];
+            out.desk.color = body;
+            out.desk.front_color = front;
+        }
+        if v.light_angle_deg > 0.0 {
+            let axis = rapier3d::math::Vector::new(
+                rng.gen_range(-1.0f32..=1.0),
+                rng.gen_range(-1.0f32..=1.0),
+                rng.gen_range(-1.0f32..=1.0),
+            );
+            let angle = rng
+                .gen_range(-v.light_angle_deg..=v.light_angle_deg)
+                .to_radians();
+            if let Some(axis) = axis.try_normalize() {
+                let turn = rapier3d::math::Rotation::from_axis_angle(axis, angle);
+                let l = rapier3d::math::Vector::from(out.lighting.toward_light);
+                out.lighting.toward_light = (turn * l).to_array();
+            }
+        }
+        if let Some([lo, hi]) = v.ambient {
+            out.lighting.ambient = if hi > lo { rng.gen_range(lo..=hi) } else { lo };
+        }
+        if v.camera_shift > 0.0 {
+            let d = v.camera_shift;
+            for cam in out.cameras.values_mut() {
+                for p in [&mut cam.eye, &mut cam.target].into_iter().flatten() {
+                    for c in p.iter_mut() {
+                        *c += rng.gen_range(-d..=d);
+                    }
+                }
+            }
+        }
+        out
     }
 
     /// Seconds of simulated time per control step.
@@ -679,6 +778,46 @@ impl Scene {
                         ),
                     );
                 }
+            }
+        }
+        let l = &self.lighting;
+        if !(0.0..=1.0).contains(&l.ambient) {
+            bad(
+                "lighting.ambient",
+                format!("expected a share in 0-1, got {}", l.ambient),
+            );
+        }
+        if l.toward_light.iter().all(|c| *c == 0.0) {
+            bad(
+                "lighting.toward_light",
+                "expected a non-zero direction".into(),
+            );
+        }
+        if let Some(v) = &self.variation {
+            for (field, value, max) in [
+                ("variation.block_shade", v.block_shade, 0.5),
+                ("variation.light_angle_deg", v.light_angle_deg, 90.0),
+                ("variation.camera_shift", v.camera_shift, 0.1),
+            ] {
+                if !(0.0..=max).contains(&value) {
+                    bad(field, format!("expected 0 to {max}, got {value}"));
+                }
+            }
+            if let Some([lo, hi]) = v.ambient {
+                if !(0.0 <= lo && lo <= hi && hi <= 1.0) {
+                    bad(
+                        "variation.ambient",
+                        format!("expected [min, max] with 0 <= min <= max <= 1, got [{lo}, {hi}]"),
+                    );
+                }
+            }
+            if v.desk_colors
+                .iter()
+                .flatten()
+                .flatten()
+                .any(|c| !(0.0..=1.0).contains(c))
+            {
+                bad("variation.desk_colors", "expected colours in 0-1".into());
             }
         }
         let p = &self.physics;

@@ -9,8 +9,8 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 use crate::scene::{
-    BlockConfig, CameraConfig, DeskConfig, EvalConfig, PhysicsConfig, RobotConfig, Scene,
-    SceneSource, SurfaceConfig,
+    BlockConfig, CameraConfig, DeskConfig, EvalConfig, LightingConfig, PhysicsConfig, RobotConfig,
+    Scene, SceneSource, SurfaceConfig, VariationConfig,
 };
 
 /// One problem of a scene.
@@ -230,7 +230,7 @@ fn section<T: DeserializeOwned>(
     }
 }
 
-const TOP_LEVEL: [&str; 9] = [
+const TOP_LEVEL: [&str; 11] = [
     "name",
     "description",
     "physics",
@@ -240,6 +240,8 @@ const TOP_LEVEL: [&str; 9] = [
     "surfaces",
     "cameras",
     "eval",
+    "lighting",
+    "variation",
 ];
 
 /// Parses and checks scene text; the scene when it is usable, and every problem found.
@@ -292,6 +294,8 @@ pub fn check_text(
     let cameras: Option<std::collections::BTreeMap<String, CameraConfig>> =
         section(&mut p, text, "cameras", false);
     let eval: Option<EvalConfig> = section(&mut p, text, "eval", false);
+    let lighting: Option<LightingConfig> = section(&mut p, text, "lighting", false);
+    let variation: Option<VariationConfig> = section(&mut p, text, "variation", false);
     let blocks: Option<Vec<BlockConfig>> = section(&mut p, text, "blocks", true);
     let blocks_ok = blocks.is_some();
     let blocks = blocks.unwrap_or_default();
@@ -313,6 +317,8 @@ pub fn check_text(
         surfaces,
         cameras: cameras.unwrap_or_default(),
         eval,
+        lighting: lighting.unwrap_or_default(),
+        variation,
         source,
     };
     for (field, message) in scene.value_problems() {

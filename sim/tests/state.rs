@@ -199,3 +199,51 @@ fn every_bundled_scene_builds() {
         assert_eq!(w.scene_obs().len(), 24);
     }
 }
+
+#[test]
+fn variation_is_seeded_keeps_hues_and_leaves_the_physics_alone() {
+    use playtable_sim::{Action, Scene, World};
+    let plain = Scene::load("D").unwrap();
+    assert!(plain.variation.is_some(), "scene D declares a [variation]");
+    let json = |s: &Scene| serde_json::to_string(s).unwrap();
+    let (a, b, c) = (plain.varied(7), plain.varied(7), plain.varied(8));
+    assert_eq!(json(&a), json(&b), "the same seed gives the same scene");
+    assert_ne!(json(&a), json(&c), "different seeds differ");
+    assert_ne!(json(&a), json(&plain));
+    for (v, p) in a.blocks.iter().zip(&plain.blocks) {
+        // A red block stays red: zero channels stay zero, the others scale together.
+        for k in 0..3 {
+            assert_eq!(v.color[k] == 0.0, p.color[k] == 0.0, "{}", v.name);
+        }
+        assert!(v.color.iter().all(|c| (0.0..=1.0).contains(c)));
+    }
+    let s = &a.cameras["static"];
+    let d = |x: [f32; 3], y: [f32; 3]| (0..3).map(|k| (x[k] - y[k]).abs()).fold(0.0, f32::max);
+    assert!(d(s.eye.unwrap(), plain.cameras["static"].eye.unwrap()) <= 0.01 + 1e-6);
+    let (l, pl) = (&a.lighting, &plain.lighting);
+    assert!((0.35..=0.55).contains(&l.ambient));
+    let dot: f32 = (0..3).map(|k| l.toward_light[k] * pl.toward_light[k]).sum();
+    let n = |v: [f32; 3]| v.iter().map(|x| x * x).sum::<f32>().sqrt();
+    let angle = (dot / (n(l.toward_light) * n(pl.toward_light)))
+        .clamp(-1.0, 1.0)
+        .acos();
+    assert!(angle.to_degrees() <= 25.0 + 1e-3, "{}", angle.to_degrees());
+    // Only what the cameras see changes: the same actions give bit-identical states.
+    let run = |scene: &Scene| {
+        let mut w = World::new(scene).unwrap();
+        w.reset_random(3).unwrap();
+        for i in 0..20 {
+            w.step(&Action::CartesianRel([
+                0.4,
+                -0.2,
+                -0.3,
+                0.0,
+                0.0,
+                0.1,
+                if i < 10 { 1.0 } else { -1.0 },
+            ]));
+        }
+        w.state_hash()
+    };
+    assert_eq!(run(&plain), run(&a));
+}
