@@ -211,13 +211,14 @@ pub struct Scores {
 /// Scores a set of chain results.
 pub fn score(results: &[ChainResult]) -> Scores {
     let n = results.len().max(1) as f64;
-    let mut success_rate = [0.0; 5];
+    // Counted, then divided once: summing 1/n per chain gives 1.0000000000000004 for "all".
+    let mut reached = [0usize; 5];
     let mut per_task: BTreeMap<String, TaskScore> = BTreeMap::new();
     let mut steps = 0u64;
     for r in results {
-        for (k, rate) in success_rate.iter_mut().enumerate() {
+        for (k, count) in reached.iter_mut().enumerate() {
             if r.completed > k {
-                *rate += 1.0 / n;
+                *count += 1;
             }
         }
         for (i, t) in r.tasks.iter().enumerate().take(r.steps.len()) {
@@ -230,6 +231,7 @@ pub fn score(results: &[ChainResult]) -> Scores {
         steps += r.steps.iter().map(|s| *s as u64).sum::<u64>();
     }
     let avg_len = results.iter().map(|r| r.completed as f64).sum::<f64>() / n;
+    let success_rate = reached.map(|c| c as f64 / n);
     Scores {
         chains: results.len(),
         success_rate,

@@ -517,12 +517,12 @@ fn without_a_renderer_eval_still_scores_and_says_failures_are_not_recorded() {
 }
 
 #[test]
-fn varied_chains_look_different_score_the_same_and_replay() {
+fn varied_chains_look_different_are_reproducible_and_replay() {
     let dir = tempfile::tempdir().unwrap();
-    let run = |name: &str, vary: bool| {
+    let run = |name: &str, vary: bool, jobs: &str| {
         let out = dir.path().join(name);
         let mut args = vec![
-            "eval", "--policy", "scripted", "--chains", "2", "--record", "all",
+            "eval", "--policy", "scripted", "--chains", "2", "--record", "all", "--jobs", jobs,
         ];
         if vary {
             args.push("--vary");
@@ -531,11 +531,26 @@ fn varied_chains_look_different_score_the_same_and_replay() {
         ok(&playtable(&args));
         out
     };
-    let (plain, varied) = (run("plain", false), run("varied", true));
-    // The privileged expert does not look at images: the same chains, step for step.
+    let (plain, varied) = (run("plain", false, "2"), run("varied", true, "2"));
+    let again = run("again", true, "1");
+    let lines = |d: &Path| -> Vec<serde_json::Value> {
+        std::fs::read_to_string(d.join("chains.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    // The same chains are asked for; D's variation changes block sizes and may add a
+    // distractor, so the steps may differ from the plain run, but not between varied runs.
+    for (p, v) in lines(&plain).iter().zip(lines(&varied)) {
+        for k in ["index", "state", "tasks", "instructions"] {
+            assert_eq!(p[k], v[k], "{k}");
+        }
+    }
     assert_eq!(
-        std::fs::read(plain.join("chains.jsonl")).unwrap(),
-        std::fs::read(varied.join("chains.jsonl")).unwrap()
+        std::fs::read(varied.join("chains.jsonl")).unwrap(),
+        std::fs::read(again.join("chains.jsonl")).unwrap(),
+        "a varied evaluation is reproducible, for any --jobs"
     );
     let first_image = |dir: &Path, chain: usize| {
         let rec = playtable::replay::Recording::open(

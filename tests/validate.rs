@@ -5,6 +5,8 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 const BASE: &str = include_str!("../scenes/calvin_D.toml");
+/// The example scene with a distractor and size and distractor variation.
+const SWAPPED: &str = include_str!("../scenes/swapped.toml");
 
 fn playtable(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_playtable"))
@@ -30,7 +32,7 @@ fn line_of(text: &str, needle: &str) -> usize {
 
 #[test]
 fn the_bundled_scenes_are_valid() {
-    for s in ["A", "B", "C", "D", "scenes/calvin_A.toml"] {
+    for s in ["A", "B", "C", "D", "swapped", "scenes/calvin_A.toml"] {
         let o = playtable(&["validate", s, "--json"]);
         assert!(
             o.status.success(),
@@ -123,8 +125,50 @@ fn every_documented_problem_is_found_and_located() {
             format!("robot.toml:{base_pos}:1: field `robot.base_position`: with the base at [0.0, 0.0, 0.3] the robot's"),
         ),
     ];
-    for (name, text, want) in &cases {
-        assert_ne!(text, BASE, "{name}: the fixture must differ from the base");
+    let distractor = line_of(SWAPPED, "position = [-0.39");
+    let region = line_of(SWAPPED, "region = {");
+    let swapped_cases: Vec<(&str, String, String)> = vec![
+        (
+            "distractor_inside",
+            SWAPPED.replacen("position = [-0.39, -0.10, 0.46]", "position = [-0.39, -0.10, 0.40]", 1),
+            format!("distractor_inside.toml:{distractor}:1: field `distractors[0].position`: a distractor at [-0.39, -0.1, 0.4] is inside the desk (link `base_link`)"),
+        ),
+        (
+            "distractor_on_spot",
+            SWAPPED.replacen("position = [-0.39, -0.10, 0.46]", "position = [0.13, -0.11, 0.46]", 1),
+            format!("distractor_on_spot.toml:{distractor}:1: field `distractors[0].position`: a distractor at [0.13, -0.11, 0.46] overlaps the evaluation block position [0.13, -0.12, 0.46]"),
+        ),
+        (
+            "distractor_name",
+            SWAPPED.replacen("name = \"yellow\"", "name = \"red\"", 1),
+            "field `distractors[0].name`: the name `red` is taken by a block or another distractor".into(),
+        ),
+        (
+            "scale_range",
+            SWAPPED.replacen("block_scale = [0.9, 1.1]", "block_scale = [0.9, 2.0]", 1),
+            "field `variation.block_scale`: expected [min, max] with 0.5 <= min <= max <= 1.5, got [0.9, 2]".into(),
+        ),
+        (
+            "block_scale",
+            SWAPPED.replacen("color = [1.0, 0.0, 1.0]", "color = [1.0, 0.0, 1.0]\nscale = 1.9", 1),
+            "field `blocks[2].scale`: expected a size factor in 0.5-1.5, got 1.9".into(),
+        ),
+        (
+            "region",
+            SWAPPED.replacen("max = [0.39, -0.07, 0.46]", "max = [0.39, 0.05, 0.46]", 1),
+            format!("region.toml:{region}:1: field `variation.distractors.region`: a distractor drawn in this region can land inside the desk (link `base_link`)"),
+        ),
+        (
+            "count",
+            SWAPPED.replacen("count = [0, 2]", "count = [3, 12]", 1),
+            "field `variation.distractors.count`: expected [min, max] with min <= max <= 8, got [3, 12]".into(),
+        ),
+    ];
+    for (name, text, want) in cases.iter().chain(&swapped_cases) {
+        assert!(
+            text != BASE && text != SWAPPED,
+            "{name}: the fixture must differ from the base"
+        );
         let (code, err) = validate(d, &format!("{name}.toml"), text);
         assert_eq!(code, Some(1), "{name}: {err}");
         assert!(
@@ -133,6 +177,22 @@ fn every_documented_problem_is_found_and_located() {
         );
         assert!(err.contains("problem"), "{name}: {err}");
     }
+    // A block too wide for the open gripper at the variation's largest size.
+    std::fs::write(
+        d.join("wide.urdf"),
+        include_str!("../assets/block_small.urdf").replace("0.04 0.04 0.04", "0.07 0.07 0.04"),
+    )
+    .unwrap();
+    let (code, err) = validate(
+        d,
+        "too_big.toml",
+        &SWAPPED.replacen("urdf = \"block_small.urdf\"", "urdf = \"wide.urdf\"", 1),
+    );
+    assert_eq!(code, Some(1));
+    assert!(
+        err.contains("field `variation.block_scale`: block `blue` would be 0.077 m across its narrow side: expected less than the open gripper (0.08 m) minus 5 mm"),
+        "{err}"
+    );
     // A URDF that does not parse is named, with the field that names it.
     std::fs::write(
         d.join("broken.urdf"),

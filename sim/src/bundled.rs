@@ -23,6 +23,10 @@ pub const ASSETS: &[(&str, &str)] = &[
         include_str!("../../assets/calvin_table_D.urdf"),
     ),
     (
+        "table_swapped.urdf",
+        include_str!("../../assets/table_swapped.urdf"),
+    ),
+    (
         "block_small.urdf",
         include_str!("../../assets/block_small.urdf"),
     ),
@@ -57,6 +61,11 @@ pub const SCENES: &[(&str, &str, &str)] = &[
         "D",
         "calvin_D.toml",
         include_str!("../../scenes/calvin_D.toml"),
+    ),
+    (
+        "swapped",
+        "swapped.toml",
+        include_str!("../../scenes/swapped.toml"),
     ),
 ];
 

@@ -483,6 +483,8 @@ pub fn reset_vectors(world: &World, state: &SymState) -> Result<([f32; 15], Vec<
                 ..=std::f32::consts::FRAC_PI_2 + std::f32::consts::FRAC_PI_8,
         );
         s[6 + 6 * i..9 + 6 * i].copy_from_slice(&pos);
+        // The eval spots are for CALVIN's block sizes; a scaled block rests higher or lower.
+        s[8 + 6 * i] += world.block_rest_lift(i);
         s[11 + 6 * i] = yaw;
     }
     Ok((robot, s))

@@ -17,6 +17,8 @@ pub enum BodyRef {
     Block(usize),
     /// The floor plane.
     Floor,
+    /// A distractor object, by scene index: no task names it.
+    Distractor(usize),
 }
 
 /// One touched (body, link) pair.
@@ -34,6 +36,7 @@ impl fmt::Display for ContactRef {
             BodyRef::Robot => write!(f, "robot/{}", self.link),
             BodyRef::Desk => write!(f, "desk/{}", self.link),
             BodyRef::Block(i) => write!(f, "block{i}"),
+            BodyRef::Distractor(i) => write!(f, "distractor{i}"),
             BodyRef::Floor => write!(f, "floor"),
         }
     }

@@ -27,8 +27,14 @@ pub struct BlockPlacement {
     pub yaw: f32,
 }
 
-/// Samples a collision-free layout for blocks of the given half extents.
-pub fn sample(scene: &Scene, half_extents: &[[f32; 3]], seed: u64) -> Result<Vec<BlockPlacement>> {
+/// Samples a collision-free layout for blocks of the given half extents, clear of fixed
+/// `obstacles` (pose, half extents): the scene's distractors.
+pub fn sample(
+    scene: &Scene,
+    half_extents: &[[f32; 3]],
+    obstacles: &[(Pose, [f32; 3])],
+    seed: u64,
+) -> Result<Vec<BlockPlacement>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let names: Vec<&String> = scene.surfaces.keys().collect();
     if names.is_empty() {
@@ -54,18 +60,36 @@ pub fn sample(scene: &Scene, half_extents: &[[f32; 3]], seed: u64) -> Result<Vec
                 yaw,
             });
         }
-        if !any_overlap(&out, half_extents) {
+        if !any_overlap(&out, half_extents) && !hits_obstacle(&out, half_extents, obstacles) {
             return Ok(out);
         }
     }
     Err(SimError::LayoutFailed(MAX_TRIES))
 }
 
+fn shape(h: &[f32; 3]) -> Cuboid {
+    Cuboid::new(Vector::new(h[0] + CLEARANCE, h[1] + CLEARANCE, h[2]))
+}
+
+fn pose(b: &BlockPlacement) -> Pose {
+    Pose::from_parts(Vector::from(b.position), quat_from_euler([0.0, 0.0, b.yaw]))
+}
+
+fn hits_obstacle(
+    placements: &[BlockPlacement],
+    half_extents: &[[f32; 3]],
+    obstacles: &[(Pose, [f32; 3])],
+) -> bool {
+    placements.iter().zip(half_extents).any(|(b, h)| {
+        obstacles.iter().any(|(at, oh)| {
+            query::intersection_test(&pose(b), &shape(h), at, &shape(oh))
+                .map(|r| r.intersecting)
+                .unwrap_or(true)
+        })
+    })
+}
+
 fn any_overlap(placements: &[BlockPlacement], half_extents: &[[f32; 3]]) -> bool {
-    let shape = |h: &[f32; 3]| Cuboid::new(Vector::new(h[0] + CLEARANCE, h[1] + CLEARANCE, h[2]));
-    let pose = |b: &BlockPlacement| {
-        Pose::from_parts(Vector::from(b.position), quat_from_euler([0.0, 0.0, b.yaw]))
-    };
     for i in 0..placements.len() {
         for j in 0..i {
             let hit = query::intersection_test(

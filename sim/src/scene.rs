@@ -9,6 +9,14 @@ use serde::{Deserialize, Serialize};
 use crate::bundled;
 use crate::error::{Result, SimError};
 
+/// Smallest and largest size factor of a block or distractor: outside it the blocks stop
+/// fitting the gripper or the compartments.
+pub const SCALE_MIN: f32 = 0.5;
+/// See [`SCALE_MIN`].
+pub const SCALE_MAX: f32 = 1.5;
+/// Most distractors a scene (or one variation) may add.
+pub const MAX_DISTRACTORS: usize = 8;
+
 /// A parsed and validated scene.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -27,6 +35,9 @@ pub struct Scene {
     pub desk: DeskConfig,
     /// The movable blocks, in scene_obs order.
     pub blocks: Vec<BlockConfig>,
+    /// Objects in the world that no task names and `scene_obs` does not list.
+    #[serde(default)]
+    pub distractors: Vec<DistractorConfig>,
     /// Sampling boxes for block placement, by name (`table`, `slider_left`, `slider_right`).
     pub surfaces: BTreeMap<String, SurfaceConfig>,
     /// Cameras by name (`static`, `gripper`).
@@ -293,8 +304,42 @@ pub struct BlockConfig {
     /// Friction coefficient.
     #[serde(default = "default_block_friction")]
     pub friction: f32,
+    /// Size factor on the URDF's box, all three axes (0.5-1.5).
+    #[serde(default = "default_scale")]
+    pub scale: f32,
 }
 
+/// A movable object that is not one of the task blocks: it collides, is drawn and is recorded,
+/// but no task names it and `scene_obs` does not contain it. Every reset puts it back at
+/// `position`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DistractorConfig {
+    /// A name of its own (not a block's), used in recordings as `distractor/NAME`.
+    pub name: String,
+    /// URDF file (a single box link, like a block's).
+    pub urdf: String,
+    /// RGB colour 0-1.
+    pub color: [f32; 3],
+    /// Centre position at every reset (m).
+    pub position: [f32; 3],
+    /// Yaw at every reset (rad).
+    #[serde(default)]
+    pub yaw: f32,
+    /// Mass (kg).
+    #[serde(default = "default_block_mass")]
+    pub mass: f32,
+    /// Friction coefficient.
+    #[serde(default = "default_block_friction")]
+    pub friction: f32,
+    /// Size factor on the URDF's box (0.5-1.5).
+    #[serde(default = "default_scale")]
+    pub scale: f32,
+}
+
+fn default_scale() -> f32 {
+    1.0
+}
 fn default_block_mass() -> f32 {
     1.0
 }
@@ -303,7 +348,7 @@ fn default_block_friction() -> f32 {
 }
 
 /// An axis-aligned sampling box for block centres.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SurfaceConfig {
     /// Minimum corner.
@@ -352,8 +397,9 @@ impl Default for LightingConfig {
     }
 }
 
-/// Seeded visual variation, for robustness evaluation. Only what the cameras see changes, so the
-/// task checks and the physics are those of the plain scene.
+/// Seeded variation, for robustness evaluation. Colours, light and camera poses change only
+/// what the cameras see; block sizes and distractors change the physics too. The task checks
+/// are the same in every variation.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VariationConfig {
@@ -368,6 +414,34 @@ pub struct VariationConfig {
     pub ambient: Option<[f32; 2]>,
     /// Fixed cameras' eye and target move by up to this many metres along each axis. 0 to 0.1.
     pub camera_shift: f32,
+    /// Each block's `scale` is multiplied by a factor drawn from `[min, max]`; absent keeps
+    /// the sizes.
+    pub block_scale: Option<[f32; 2]>,
+    /// Extra distractor objects drawn per seed; absent adds none.
+    pub distractors: Option<DistractorVariation>,
+}
+
+/// How `[variation]` adds distractors: how many, what they look like and where they may stand.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DistractorVariation {
+    /// How many, drawn from `[min, max]` (at most 8).
+    pub count: [usize; 2],
+    /// URDF files to draw from (single-box links).
+    pub urdf: Vec<String>,
+    /// Colours to draw from (RGB 0-1); keep them apart from the block colours the
+    /// instructions name.
+    pub colors: Vec<[f32; 3]>,
+    /// Where centres are drawn (an axis-aligned box, like a surface).
+    pub region: SurfaceConfig,
+    /// Least distance (m, in the desk plane) from every evaluation position and from other
+    /// distractors; a distractor with no such spot after 100 draws is left out.
+    #[serde(default = "default_clearance")]
+    pub clearance: f32,
+}
+
+fn default_clearance() -> f32 {
+    0.09
 }
 
 /// A camera.
@@ -487,6 +561,63 @@ impl Scene {
                     for c in p.iter_mut() {
                         *c += rng.gen_range(-d..=d);
                     }
+                }
+            }
+        }
+        if let Some([lo, hi]) = v.block_scale {
+            for b in &mut out.blocks {
+                b.scale *= if hi > lo { rng.gen_range(lo..=hi) } else { lo };
+            }
+        }
+        if let Some(d) = &v.distractors {
+            out.distractors.extend(self.draw_distractors(d, &mut rng));
+        }
+        out
+    }
+
+    /// Distractors for one variation: each centre drawn in the region until it keeps the
+    /// clearance from the evaluation positions and the distractors placed so far.
+    fn draw_distractors(
+        &self,
+        d: &DistractorVariation,
+        rng: &mut impl rand::Rng,
+    ) -> Vec<DistractorConfig> {
+        let [lo, hi] = d.count;
+        let n = if hi > lo { rng.gen_range(lo..=hi) } else { lo };
+        let mut taken: Vec<[f32; 3]> = self.distractors.iter().map(|x| x.position).collect();
+        if let Some(e) = &self.eval {
+            taken.extend([e.table[0], e.table[1], e.slider_left, e.slider_right]);
+        }
+        let mut out = Vec::new();
+        for k in 0..n {
+            let urdf = d.urdf[rng.gen_range(0..d.urdf.len())].clone();
+            let color = d.colors[rng.gen_range(0..d.colors.len())];
+            let yaw = rng.gen_range(-std::f32::consts::PI..=std::f32::consts::PI);
+            let r = &d.region;
+            for _ in 0..100 {
+                let p = [0, 1, 2].map(|i| {
+                    if r.max[i] > r.min[i] {
+                        rng.gen_range(r.min[i]..=r.max[i])
+                    } else {
+                        r.min[i]
+                    }
+                });
+                let clear = taken
+                    .iter()
+                    .all(|q| (p[0] - q[0]).hypot(p[1] - q[1]) >= d.clearance);
+                if clear {
+                    taken.push(p);
+                    out.push(DistractorConfig {
+                        name: format!("varied{k}"),
+                        urdf,
+                        color,
+                        position: p,
+                        yaw,
+                        mass: default_block_mass(),
+                        friction: default_block_friction(),
+                        scale: 1.0,
+                    });
+                    break;
                 }
             }
         }
@@ -693,6 +824,21 @@ impl Scene {
                 "a coefficient",
             ));
         }
+        for (i, x) in self.distractors.iter().enumerate() {
+            let f = |n: &str| format!("distractors[{i}].{n}");
+            v.push((f("color"), x.color.to_vec(), 1.0, "a colour in 0-1"));
+            v.push((f("position"), x.position.to_vec(), M, "metres"));
+            v.push((f("yaw"), vec![x.yaw], ANGLE, "radians"));
+            v.push((f("mass"), vec![x.mass], 1000.0, "kg"));
+            v.push((f("friction"), vec![x.friction], 100.0, "a coefficient"));
+        }
+        if let Some(d) = self.variation.as_ref().and_then(|v| v.distractors.as_ref()) {
+            let f = |n: &str| format!("variation.distractors.{n}");
+            v.push((f("region.min"), d.region.min.to_vec(), M, "metres"));
+            v.push((f("region.max"), d.region.max.to_vec(), M, "metres"));
+            let colors: Vec<f32> = d.colors.iter().flatten().copied().collect();
+            v.push((f("colors"), colors, 1.0, "a colour in 0-1"));
+        }
         for (n, s) in &self.surfaces {
             v.push((format!("surfaces.{n}.min"), s.min.to_vec(), M, "metres"));
             v.push((format!("surfaces.{n}.max"), s.max.to_vec(), M, "metres"));
@@ -811,6 +957,42 @@ impl Scene {
                     );
                 }
             }
+            if let Some([lo, hi]) = v.block_scale {
+                if !(SCALE_MIN <= lo && lo <= hi && hi <= SCALE_MAX) {
+                    bad(
+                        "variation.block_scale",
+                        format!("expected [min, max] with {SCALE_MIN} <= min <= max <= {SCALE_MAX}, got [{lo}, {hi}]"),
+                    );
+                }
+            }
+            if let Some(d) = &v.distractors {
+                let f = |n: &str| format!("variation.distractors.{n}");
+                let [lo, hi] = d.count;
+                if lo > hi || hi > MAX_DISTRACTORS {
+                    bad(
+                        &f("count"),
+                        format!("expected [min, max] with min <= max <= {MAX_DISTRACTORS}, got [{lo}, {hi}]"),
+                    );
+                }
+                if d.urdf.is_empty() {
+                    bad(&f("urdf"), "expected at least one URDF file".into());
+                }
+                if d.colors.is_empty() {
+                    bad(&f("colors"), "expected at least one colour".into());
+                }
+                if (0..3).any(|k| d.region.min[k] > d.region.max[k]) {
+                    bad(
+                        &f("region.min"),
+                        "each component must be <= the same component of max".into(),
+                    );
+                }
+                if !(d.clearance.is_finite() && (0.0..=1.0).contains(&d.clearance)) {
+                    bad(
+                        &f("clearance"),
+                        format!("expected metres in 0-1, got {}", d.clearance),
+                    );
+                }
+            }
             if v.desk_colors
                 .iter()
                 .flatten()
@@ -874,6 +1056,54 @@ impl Scene {
                 bad(
                     &format!("blocks[{i}].name"),
                     format!("duplicate block name `{}`", b.name),
+                );
+            }
+        }
+        let scales = self
+            .blocks
+            .iter()
+            .map(|b| b.scale)
+            .enumerate()
+            .map(|(i, s)| (format!("blocks[{i}].scale"), s))
+            .chain(
+                self.distractors
+                    .iter()
+                    .enumerate()
+                    .map(|(i, d)| (format!("distractors[{i}].scale"), d.scale)),
+            );
+        for (field, s) in scales {
+            if !(SCALE_MIN..=SCALE_MAX).contains(&s) {
+                bad(
+                    &field,
+                    format!("expected a size factor in {SCALE_MIN}-{SCALE_MAX}, got {s}"),
+                );
+            }
+        }
+        if self.distractors.len() > MAX_DISTRACTORS {
+            bad(
+                "distractors",
+                format!(
+                    "expected at most {MAX_DISTRACTORS} distractors, got {}",
+                    self.distractors.len()
+                ),
+            );
+        }
+        for (i, d) in self.distractors.iter().enumerate() {
+            if !(d.mass.is_finite() && d.mass > 0.0) {
+                bad(
+                    &format!("distractors[{i}].mass"),
+                    format!("expected a positive mass in kg, got {}", d.mass),
+                );
+            }
+            let clash = self.blocks.iter().any(|b| b.name == d.name)
+                || self.distractors[..i].iter().any(|o| o.name == d.name);
+            if clash {
+                bad(
+                    &format!("distractors[{i}].name"),
+                    format!(
+                        "the name `{}` is taken by a block or another distractor",
+                        d.name
+                    ),
                 );
             }
         }

@@ -9,8 +9,8 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 use crate::scene::{
-    BlockConfig, CameraConfig, DeskConfig, EvalConfig, LightingConfig, PhysicsConfig, RobotConfig,
-    Scene, SceneSource, SurfaceConfig, VariationConfig,
+    BlockConfig, CameraConfig, DeskConfig, DistractorConfig, EvalConfig, LightingConfig,
+    PhysicsConfig, RobotConfig, Scene, SceneSource, SurfaceConfig, VariationConfig,
 };
 
 /// One problem of a scene.
@@ -230,13 +230,14 @@ fn section<T: DeserializeOwned>(
     }
 }
 
-const TOP_LEVEL: [&str; 11] = [
+const TOP_LEVEL: [&str; 12] = [
     "name",
     "description",
     "physics",
     "robot",
     "desk",
     "blocks",
+    "distractors",
     "surfaces",
     "cameras",
     "eval",
@@ -297,6 +298,7 @@ pub fn check_text(
     let lighting: Option<LightingConfig> = section(&mut p, text, "lighting", false);
     let variation: Option<VariationConfig> = section(&mut p, text, "variation", false);
     let blocks: Option<Vec<BlockConfig>> = section(&mut p, text, "blocks", true);
+    let distractors: Option<Vec<DistractorConfig>> = section(&mut p, text, "distractors", false);
     let blocks_ok = blocks.is_some();
     let blocks = blocks.unwrap_or_default();
     let (Some(name), Some(robot), Some(desk), Some(surfaces), true) =
@@ -314,6 +316,7 @@ pub fn check_text(
         robot,
         desk,
         blocks,
+        distractors: distractors.unwrap_or_default(),
         surfaces,
         cameras: cameras.unwrap_or_default(),
         eval,
@@ -341,6 +344,21 @@ fn deep_checks(scene: &Scene, p: &mut Problems<'_>) {
     ];
     for (i, b) in scene.blocks.iter().enumerate() {
         assets.push((format!("blocks[{i}].urdf"), b.urdf.clone()));
+    }
+    for (i, d) in scene.distractors.iter().enumerate() {
+        assets.push((format!("distractors[{i}].urdf"), d.urdf.clone()));
+    }
+    let varied = scene
+        .variation
+        .as_ref()
+        .and_then(|v| v.distractors.as_ref());
+    for (i, u) in varied
+        .map(|d| d.urdf.as_slice())
+        .unwrap_or_default()
+        .iter()
+        .enumerate()
+    {
+        assets.push((format!("variation.distractors.urdf[{i}]"), u.clone()));
     }
     let mut assets_ok = true;
     let mut parsed = Vec::new();

@@ -34,9 +34,13 @@ struct Desk {
     ranges: [[f32; 2]; 4],
 }
 
+/// A block or a distractor.
 struct Block {
     body: RigidBodyHandle,
     half_extents: [f32; 3],
+    /// How much higher its centre rests than the URDF's unscaled box would: scene positions
+    /// (surfaces, eval spots) are written for unscaled blocks.
+    rest_lift: f32,
 }
 
 /// Logical light state (spec 1.5): not a physics quantity.
@@ -115,6 +119,8 @@ pub struct World {
     robot_urdf: LoadedUrdf,
     desk: Desk,
     blocks: Vec<Block>,
+    distractors: Vec<Block>,
+    /// Blocks' then distractors' visuals.
     block_visuals: Vec<(RigidBodyHandle, Visual)>,
     lights: Lights,
     owners: HashMap<ColliderHandle, ContactRef>,
@@ -125,6 +131,43 @@ fn multiply_friction(b: ColliderBuilder, friction: f32) -> ColliderBuilder {
     b.friction(friction)
         .friction_combine_rule(CoefficientCombineRule::Multiply)
         .restitution(0.0)
+}
+
+/// The half extents of the one box a block (or distractor) URDF is made of, unscaled.
+pub(crate) fn block_box(scene: &Scene, urdf_name: &str) -> Result<[f32; 3]> {
+    let (path, text) = scene.read_asset(urdf_name)?;
+    let desc = urdf::parse(&path, &text)?;
+    let link = match desc.links.as_slice() {
+        [link] => link,
+        _ => {
+            return Err(SimError::Urdf {
+                path,
+                message: format!(
+                    "a block URDF must have exactly one link, found {}",
+                    desc.links.len()
+                ),
+            })
+        }
+    };
+    let boxes: Vec<_> = link
+        .collision
+        .iter()
+        .filter_map(|c| match &c.geometry {
+            rapier3d_urdf::urdf_rs::Geometry::Box { size } => Some([
+                size[0] as f32 / 2.0,
+                size[1] as f32 / 2.0,
+                size[2] as f32 / 2.0,
+            ]),
+            _ => None,
+        })
+        .collect();
+    match boxes.as_slice() {
+        [half] => Ok(*half),
+        _ => Err(SimError::Urdf {
+            path,
+            message: "a block URDF must have exactly one <box> collision".into(),
+        }),
+    }
 }
 
 impl World {
@@ -280,58 +323,54 @@ impl World {
             data.set_motor_max_force(axis, parts.button_force);
         }
 
-        // Blocks: one dynamic body each, geometry from its URDF, mass and friction from the scene.
+        // Blocks and distractors: one dynamic body each, a box from its URDF scaled by the
+        // scene, mass and friction from the scene.
         let mut blocks = Vec::new();
         let mut block_visuals = Vec::new();
-        for (i, b) in scene.blocks.iter().enumerate() {
-            let (bpath, btext) = scene.read_asset(&b.urdf)?;
-            let bdesc = urdf::parse(&bpath, &btext)?;
-            let link = match bdesc.links.as_slice() {
-                [link] => link,
-                _ => {
-                    return Err(SimError::Urdf {
-                        path: bpath,
-                        message: format!(
-                            "a block URDF must have exactly one link, found {}",
-                            bdesc.links.len()
-                        ),
-                    })
-                }
-            };
-            let boxes: Vec<_> = link
-                .collision
-                .iter()
-                .filter_map(|c| match &c.geometry {
-                    rapier3d_urdf::urdf_rs::Geometry::Box { size } => Some([
-                        size[0] as f32 / 2.0,
-                        size[1] as f32 / 2.0,
-                        size[2] as f32 / 2.0,
-                    ]),
-                    _ => None,
-                })
-                .collect();
-            let [half] = boxes.as_slice() else {
-                return Err(SimError::Urdf {
-                    path: bpath,
-                    message: "a block URDF must have exactly one <box> collision".into(),
-                });
-            };
+        let movable = scene
+            .blocks
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                (
+                    BodyRef::Block(i),
+                    &b.name,
+                    &b.urdf,
+                    b.color,
+                    b.mass,
+                    b.friction,
+                    b.scale,
+                )
+            })
+            .chain(scene.distractors.iter().enumerate().map(|(i, d)| {
+                (
+                    BodyRef::Distractor(i),
+                    &d.name,
+                    &d.urdf,
+                    d.color,
+                    d.mass,
+                    d.friction,
+                    d.scale,
+                )
+            }));
+        let mut distractors = Vec::new();
+        for (owner, name, urdf, color, mass, friction, scale) in movable {
+            let unscaled = block_box(scene, urdf)?;
+            let half = unscaled.map(|h| h * scale);
             let body = phys
                 .bodies
                 .insert(RigidBodyBuilder::dynamic().can_sleep(false));
             let col = phys.colliders.insert_with_parent(
-                multiply_friction(
-                    ColliderBuilder::cuboid(half[0], half[1], half[2]),
-                    b.friction,
-                )
-                .mass(b.mass),
+                multiply_friction(ColliderBuilder::cuboid(half[0], half[1], half[2]), friction)
+                    .mass(mass),
                 body,
                 &mut phys.bodies,
             );
+            let is_block = matches!(owner, BodyRef::Block(_));
             owners.insert(
                 col,
                 ContactRef {
-                    body: BodyRef::Block(i),
+                    body: owner,
                     link: "base_link".into(),
                 },
             );
@@ -340,15 +379,21 @@ impl World {
                 Visual {
                     geometry: VisualGeometry::Box(half.map(|h| 2.0 * h)),
                     body_from_visual: Pose::IDENTITY,
-                    rgba: [b.color[0], b.color[1], b.color[2], 1.0],
+                    rgba: [color[0], color[1], color[2], 1.0],
                     material: None,
-                    link: b.name.clone(),
+                    link: name.clone(),
                 },
             ));
-            blocks.push(Block {
+            let b = Block {
                 body,
-                half_extents: *half,
-            });
+                half_extents: half,
+                rest_lift: half[2] - unscaled[2],
+            };
+            if is_block {
+                blocks.push(b);
+            } else {
+                distractors.push(b);
+            }
         }
 
         let mut world = World {
@@ -358,6 +403,7 @@ impl World {
             robot_urdf,
             desk,
             blocks,
+            distractors,
             block_visuals,
             lights: Lights {
                 led: false,
@@ -478,13 +524,18 @@ impl World {
         let brange = self.desk.ranges[2];
         // HEAD behaviour: the button's state is synced at reset, so one press is one toggle.
         self.lights.button_was_pressed = scene_obs[2] > 0.5 * (brange[0] + brange[1]);
-        for (i, b) in self.blocks.iter().enumerate() {
+        let block_poses = self.blocks.iter().enumerate().map(|(i, b)| {
             let s = &scene_obs[6 + 6 * i..12 + 6 * i];
             let pose = Pose::from_parts(
                 Vector::new(s[0], s[1], s[2]),
                 quat_from_euler([s[3], s[4], s[5]]),
             );
-            let body = &mut self.phys.bodies[b.body];
+            (b.body, pose)
+        });
+        let distractor_poses = self.distractor_poses();
+        let poses: Vec<_> = block_poses.chain(distractor_poses).collect();
+        for (handle, pose) in poses {
+            let body = &mut self.phys.bodies[handle];
             body.set_position(pose, true);
             body.set_linvel(Vector::ZERO, true);
             body.set_angvel(Vector::ZERO, true);
@@ -493,10 +544,42 @@ impl World {
         Ok(())
     }
 
+    /// Where the scene's distractors stand at every reset (their declared poses, lifted as
+    /// their scale needs).
+    fn distractor_poses(&self) -> Vec<(RigidBodyHandle, Pose)> {
+        self.distractors
+            .iter()
+            .zip(&self.scene.distractors)
+            .map(|(b, d)| {
+                let p = d.position;
+                let at = Vector::new(p[0], p[1], p[2] + b.rest_lift);
+                (
+                    b.body,
+                    Pose::from_parts(at, quat_from_euler([0.0, 0.0, d.yaw])),
+                )
+            })
+            .collect()
+    }
+
+    /// How much higher block `i`'s centre rests than the scene's positions assume (non-zero
+    /// for a scaled block).
+    pub fn block_rest_lift(&self, i: usize) -> f32 {
+        self.blocks[i].rest_lift
+    }
+
     /// Resets to the neutral robot, parts at 0, lights off and a seeded random block layout.
     pub fn reset_random(&mut self, seed: u64) -> Result<()> {
         let halves: Vec<[f32; 3]> = self.blocks.iter().map(|b| b.half_extents).collect();
-        let placements = layout::sample(&self.scene, &halves, seed)?;
+        let obstacles: Vec<(Pose, [f32; 3])> = self
+            .distractor_poses()
+            .into_iter()
+            .zip(&self.distractors)
+            .map(|((_, pose), b)| (pose, b.half_extents))
+            .collect();
+        let mut placements = layout::sample(&self.scene, &halves, &obstacles, seed)?;
+        for (p, b) in placements.iter_mut().zip(&self.blocks) {
+            p.position[2] += b.rest_lift;
+        }
         let mut robot_obs = [0.0; ROBOT_OBS_LEN];
         robot_obs[6] = self.robot.control.gripper_open_width;
         robot_obs[7..14].copy_from_slice(&self.scene.robot.neutral_joints);
@@ -669,6 +752,114 @@ impl World {
                 }
             }
         }
+        let shrunk = |h: [f32; 3]| Cuboid::new(Vector::new(h[0], h[1], h[2]).map(|e| e - 0.002));
+        let spots: Vec<[f32; 3]> = self
+            .scene
+            .eval
+            .iter()
+            .flat_map(|e| [e.table[0], e.table[1], e.slider_left, e.slider_right])
+            .collect();
+        let placed = self.distractor_poses();
+        for (i, ((_, at), d)) in placed.iter().zip(&self.distractors).enumerate() {
+            let field = format!("distractors[{i}].position");
+            let shape = shrunk(d.half_extents);
+            let p = self.scene.distractors[i].position;
+            if let Some(link) = hits(at, &shape) {
+                out.push((
+                    field.clone(),
+                    format!("a distractor at {p:?} is inside the desk (link `{link}`): expected a free spot on a surface"),
+                ));
+            }
+            let upright = quat_from_euler([0.0, 0.0, std::f32::consts::FRAC_PI_2]);
+            for q in &spots {
+                let spot = Pose::from_parts(Vector::from(*q), upright);
+                if query::intersection_test(at, &shape, &spot, &block)
+                    .map(|r| r.intersecting)
+                    .unwrap_or(false)
+                {
+                    out.push((
+                        field.clone(),
+                        format!(
+                            "a distractor at {p:?} overlaps the evaluation block position {q:?}"
+                        ),
+                    ));
+                }
+            }
+            for (j, ((_, other), od)) in placed.iter().zip(&self.distractors).enumerate().take(i) {
+                if query::intersection_test(at, &shape, other, &shrunk(od.half_extents))
+                    .map(|r| r.intersecting)
+                    .unwrap_or(false)
+                {
+                    out.push((field.clone(), format!("overlaps distractors[{j}]")));
+                }
+            }
+        }
+        // Every block must fit between the open fingers, at the largest size variation draws.
+        let open = self.robot.control.gripper_open_width;
+        let grow = self
+            .scene
+            .variation
+            .as_ref()
+            .and_then(|v| v.block_scale)
+            .map_or(1.0, |[_, hi]| hi);
+        for (i, b) in self.blocks.iter().enumerate() {
+            let width = 2.0 * b.half_extents[0].min(b.half_extents[1]) * grow;
+            if width > open - 0.005 {
+                let field = if grow > 1.0 {
+                    "variation.block_scale".to_string()
+                } else {
+                    format!("blocks[{i}].scale")
+                };
+                out.push((
+                    field,
+                    format!(
+                        "block `{}` would be {width:.3} m across its narrow side: expected less than the open gripper ({open} m) minus 5 mm",
+                        self.scene.blocks[i].name
+                    ),
+                ));
+            }
+        }
+        // Variation distractors: their files must be blocks, and no spot of the region may put
+        // one inside the desk.
+        if let Some(v) = self
+            .scene
+            .variation
+            .as_ref()
+            .and_then(|v| v.distractors.as_ref())
+        {
+            let mut half = [0.0f32; 3];
+            for (k, u) in v.urdf.iter().enumerate() {
+                match block_box(&self.scene, u) {
+                    Ok(h) => {
+                        for (a, b) in half.iter_mut().zip(h) {
+                            *a = a.max(b);
+                        }
+                    }
+                    Err(e) => out.push((format!("variation.distractors.urdf[{k}]"), e.to_string())),
+                }
+            }
+            let r = &v.region;
+            let centre = Vector::new(
+                0.5 * (r.min[0] + r.max[0]),
+                0.5 * (r.min[1] + r.max[1]),
+                0.5 * (r.min[2] + r.max[2]),
+            );
+            let reach = half[0].hypot(half[1]);
+            let sweep = Cuboid::new(
+                Vector::new(
+                    0.5 * (r.max[0] - r.min[0]) + reach,
+                    0.5 * (r.max[1] - r.min[1]) + reach,
+                    0.5 * (r.max[2] - r.min[2]) + half[2],
+                )
+                .map(|e| e - 0.002),
+            );
+            if let Some(link) = hits(&Pose::from_translation(centre), &sweep) {
+                out.push((
+                    "variation.distractors.region".to_string(),
+                    format!("a distractor drawn in this region can land inside the desk (link `{link}`): expected a free area of a surface"),
+                ));
+            }
+        }
         // At the neutral pose no part of the robot may be in the desk: a base placed inside it
         // is the usual cause.
         'links: for (link, hs) in &self.robot_urdf.colliders {
@@ -692,7 +883,8 @@ impl World {
     }
 
     /// The world pose of every body, named for a transform tree: `robot/LINK`, `desk/LINK`
-    /// and `block/NAME`, in a fixed order (robot links, desk links, blocks in scene order).
+    /// `block/NAME` and `distractor/NAME`, in a fixed order (robot links, desk links, blocks,
+    /// distractors, each in scene order).
     pub fn body_poses(&self) -> Vec<(String, Pose)> {
         let mut out = Vec::new();
         for (prefix, u) in [("robot", &self.robot_urdf), ("desk", &self.desk.urdf)] {
@@ -706,6 +898,12 @@ impl World {
         for (b, cfg) in self.blocks.iter().zip(&self.scene.blocks) {
             out.push((
                 format!("block/{}", cfg.name),
+                *self.phys.bodies[b.body].position(),
+            ));
+        }
+        for (b, cfg) in self.distractors.iter().zip(&self.scene.distractors) {
+            out.push((
+                format!("distractor/{}", cfg.name),
                 *self.phys.bodies[b.body].position(),
             ));
         }

@@ -201,10 +201,16 @@ fn every_bundled_scene_builds() {
 }
 
 #[test]
-fn variation_is_seeded_keeps_hues_and_leaves_the_physics_alone() {
+fn visual_variation_is_seeded_keeps_hues_and_leaves_the_physics_alone() {
     use playtable_sim::{Action, Scene, World};
-    let plain = Scene::load("D").unwrap();
-    assert!(plain.variation.is_some(), "scene D declares a [variation]");
+    let mut plain = Scene::load("D").unwrap();
+    // Only the visual kinds here; sizes and distractors have their own test.
+    let v = plain
+        .variation
+        .as_mut()
+        .expect("scene D declares a [variation]");
+    v.block_scale = None;
+    v.distractors = None;
     let json = |s: &Scene| serde_json::to_string(s).unwrap();
     let (a, b, c) = (plain.varied(7), plain.varied(7), plain.varied(8));
     assert_eq!(json(&a), json(&b), "the same seed gives the same scene");
@@ -246,4 +252,134 @@ fn variation_is_seeded_keeps_hues_and_leaves_the_physics_alone() {
         w.state_hash()
     };
     assert_eq!(run(&plain), run(&a));
+}
+
+#[test]
+fn size_and_distractor_variation_is_seeded_and_physical() {
+    use playtable_sim::chains::{reset_vectors, SymState};
+    use playtable_sim::contacts::bodies;
+    let plain = Scene::load("swapped").unwrap();
+    let v = plain.variation.clone().unwrap();
+    let dv = v.distractors.clone().unwrap();
+    let json = |s: &Scene| serde_json::to_string(s).unwrap();
+    assert_eq!(json(&plain.varied(5)), json(&plain.varied(5)));
+    let mut added = 0;
+    let mut scales = Vec::new();
+    for seed in 0..12 {
+        let s = plain.varied(seed);
+        for (b, p) in s.blocks.iter().zip(&plain.blocks) {
+            let f = b.scale / p.scale;
+            assert!((0.9..=1.1).contains(&f), "seed {seed}: {f}");
+            scales.push(f);
+        }
+        let extra = &s.distractors[plain.distractors.len()..];
+        assert!(extra.len() <= dv.count[1]);
+        added += extra.len();
+        let e = s.eval.as_ref().unwrap();
+        let mut taken = vec![e.table[0], e.table[1], e.slider_left, e.slider_right];
+        taken.extend(plain.distractors.iter().map(|d| d.position));
+        for d in extra {
+            for k in 0..3 {
+                assert!(dv.region.min[k] <= d.position[k] && d.position[k] <= dv.region.max[k]);
+            }
+            for q in &taken {
+                let gap = (d.position[0] - q[0]).hypot(d.position[1] - q[1]);
+                assert!(gap >= dv.clearance, "seed {seed}: {gap}");
+            }
+            taken.push(d.position);
+        }
+    }
+    assert!(added > 0, "twelve seeds added no distractor");
+    assert!(scales.windows(2).any(|w| w[0] != w[1]), "sizes do not vary");
+
+    // A varied world: scaled boxes, distractors in the tree, blocks reset onto their surfaces
+    // at rest, distractors back where the scene says, and the usual 24 scene_obs numbers.
+    let seed = (0..12)
+        .find(|s| plain.varied(*s).distractors.len() > plain.distractors.len())
+        .unwrap();
+    let scene = plain.varied(seed);
+    let mut w = World::new(&scene).unwrap();
+    let unscaled = World::new(&plain).unwrap();
+    for i in 0..3 {
+        let f = scene.blocks[i].scale / plain.blocks[i].scale;
+        let (a, b) = (w.block_half_extents(i), unscaled.block_half_extents(i));
+        for k in 0..3 {
+            assert!((a[k] - b[k] * f).abs() < 1e-6);
+        }
+    }
+    let names: Vec<String> = w.body_poses().into_iter().map(|(n, _)| n).collect();
+    assert!(names.contains(&"distractor/yellow".to_string()));
+    assert!(names.contains(&"distractor/varied0".to_string()));
+    let state: SymState = serde_json::from_str(
+        r#"{"led":0,"lightbulb":0,"slider":"right","drawer":"closed","red_block":"table","blue_block":"table","pink_block":"slider_left","grasped":0}"#,
+    )
+    .unwrap();
+    let (robot, scene_obs) = reset_vectors(&w, &state).unwrap();
+    assert_eq!(scene_obs.len(), 24);
+    w.reset_from_obs(&robot, &scene_obs).unwrap();
+    let before = w.body_poses();
+    for _ in 0..30 {
+        w.step(&Action::hold());
+    }
+    let snap = w.snapshot();
+    for (i, b) in snap.blocks.iter().enumerate() {
+        let on = bodies(&b.contacts);
+        assert_eq!(on.len(), 1, "block {i} touches {:?}", b.contacts);
+        assert!(b.linvel.iter().all(|v| v.abs() < 1e-3), "block {i} moves");
+        let dz = b.position[2] - scene_obs[8 + 6 * i];
+        assert!(
+            dz.abs() < 2e-3,
+            "block {i} settled {dz} m from its reset height"
+        );
+    }
+    let after = w.body_poses();
+    for ((name, p), (_, q)) in before.iter().zip(&after) {
+        if name.starts_with("distractor/") {
+            let moved = (p.translation - q.translation).length();
+            assert!(moved < 2e-3, "{name} moved {moved} m at rest");
+        }
+    }
+    // Knock the first distractor away; a reset puts it back.
+    let body = w
+        .phys
+        .bodies
+        .iter()
+        .find(|(_, b)| {
+            (b.position().translation
+                - after
+                    .iter()
+                    .find(|(n, _)| n == "distractor/yellow")
+                    .unwrap()
+                    .1
+                    .translation)
+                .length()
+                < 1e-6
+        })
+        .map(|(h, _)| h)
+        .unwrap();
+    w.phys.bodies[body].set_translation(rapier3d::math::Vector::new(0.0, -0.5, 1.0), true);
+    w.reset_from_obs(&robot, &scene_obs).unwrap();
+    let back = w
+        .body_poses()
+        .into_iter()
+        .find(|(n, _)| n == "distractor/yellow")
+        .unwrap()
+        .1;
+    let p = scene.distractors[0].position;
+    assert!((back.translation.x - p[0]).abs() < 1e-3 && (back.translation.y - p[1]).abs() < 1e-3);
+    // Bit-identical on rerun.
+    let run = |s: &Scene| {
+        let mut w = World::new(s).unwrap();
+        w.reset_from_obs(&robot, &scene_obs).unwrap();
+        for _ in 0..10 {
+            w.step(&Action::CartesianRel([0.5, 0.3, -0.5, 0.0, 0.0, 0.0, -1.0]));
+        }
+        w.state_hash()
+    };
+    assert_eq!(run(&scene), run(&scene));
+    assert_ne!(
+        run(&scene),
+        run(&plain),
+        "sizes and distractors change the physics"
+    );
 }
