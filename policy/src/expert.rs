@@ -14,8 +14,18 @@ const TRAVEL_Z: f32 = 0.60;
 /// Largest TCP move per control step along a planned path (m).
 const SPEED: f32 = 0.015;
 const OPEN: f32 = 1.0;
-/// How far short of the drawer's threshold a carrying hand stops pulling.
-const SHORT_PULL: f32 = 0.03;
+/// The desk's front face (y), which the open drawer slides out from under.
+const DESK_FRONT_Y: f32 = -0.18;
+/// From the drawer's inside frame to the inner face of its front wall (y).
+const DRAWER_INSIDE_HALF_Y: f32 = 0.0975;
+/// How far past a part's threshold a let-go part is predicted to coast (m).
+const RELEASE_MARGIN: f32 = 0.005;
+/// The door's deceleration coasting (m per control step²): 4 N of brake on 1.54 kg is
+/// 2.6 m/s², measured 0.003 m/step² from door positions after the hand stops.
+const DOOR_DECEL: f32 = 0.003;
+/// The drawer's (4 N on 4.2 kg: measured 0.00105 m/step²), taken a little higher so the hand
+/// lets go a little later.
+const DRAWER_DECEL: f32 = 0.0013;
 const CLOSE: f32 = -1.0;
 
 #[derive(Debug, Clone, Copy)]
@@ -26,6 +36,35 @@ struct Waypoint {
     /// Control steps spent reaching the waypoint (at least 1), then `hold` steps at it.
     steps: u32,
     hold: u32,
+    /// Leave this waypoint early, from wherever the hand is, once the part would coast on
+    /// past its goal untouched.
+    release: Option<Release>,
+}
+
+/// "Let go when it will get there by itself": a part pushed (or pulled) by a hand that must
+/// touch nothing when the part crosses its threshold, because the next subtask checks that
+/// the hand holds a block and nothing else.
+#[derive(Debug, Clone, Copy)]
+struct Release {
+    /// Index of the part's joint in `scene_obs` (0 door, 1 drawer).
+    joint: usize,
+    /// The joint value to pass (already past the task's threshold by a margin).
+    goal: f32,
+    /// +1 when the value increases toward the goal, -1 when it decreases.
+    dir: f32,
+    /// The part's deceleration when let go (m per control step², from its brake and mass).
+    decel: f32,
+    /// Where the next waypoint goes, from the hand's position when it lets go.
+    retreat: Vector,
+}
+
+impl Release {
+    /// Whether a part at `q` moving `v` per step (toward the goal when positive) would coast past
+    /// the goal.
+    fn coasts_past(&self, q: f32, v: f32) -> bool {
+        let left = (self.goal - q) * self.dir;
+        v > 0.0 && v * v / (2.0 * self.decel) >= left
+    }
 }
 
 /// The scripted expert.
@@ -39,6 +78,10 @@ pub struct Scripted {
     last_gripper: f32,
     /// Plans made again this subtask because the last one ran out without success.
     replans: u32,
+    /// Door and drawer values at the last step, for their speeds.
+    last_parts: [f32; 2],
+    /// The last commanded TCP pose.
+    last_cmd: (Vector, Rotation),
 }
 
 /// Fresh plans per subtask after the first one ran out (a missed grasp, a block that slid).
@@ -78,6 +121,8 @@ impl Scripted {
             planned: false,
             last_gripper: OPEN,
             replans: 0,
+            last_parts: [0.0; 2],
+            last_cmd: (Vector::ZERO, Rotation::IDENTITY),
         }
     }
 
@@ -127,7 +172,15 @@ impl Scripted {
             gripper,
             steps,
             hold,
+            release: None,
         });
+    }
+
+    /// Makes the last waypoint end early by `release`.
+    fn release_last(&mut self, release: Release) {
+        if let Some(w) = self.plan.last_mut() {
+            w.release = Some(release);
+        }
     }
 
     /// Like `go`, at half speed: for the last centimetres before contact.
@@ -150,6 +203,7 @@ impl Scripted {
             gripper,
             steps: 1,
             hold,
+            release: None,
         });
     }
 
@@ -330,8 +384,13 @@ impl Scripted {
                     .unwrap_or(0.0);
                 let yaw = yaw0;
                 let dest = if surface == "drawer_link" {
+                    // The middle of the part of the drawer's floor that is out from under the
+                    // desk top: a drawer just past the threshold shows only 10 cm of it, and
+                    // its centre is still under the top.
                     let p = frame("drawer_inside");
-                    Vector::new(p.x, p.y, p.z + 0.02 + 0.012)
+                    let front_wall = p.y - DRAWER_INSIDE_HALF_Y;
+                    let y = p.y.min(0.5 * (front_wall + DESK_FRONT_Y - 0.005));
+                    Vector::new(p.x, y, p.z + 0.02 + 0.012)
                 } else {
                     let e = world.scene.eval.as_ref();
                     let door_left = world.scene_obs()[0] > 0.5 * world.part_ranges()[0][1];
@@ -416,20 +475,15 @@ impl Scripted {
                 delta,
             } => {
                 // Hook the closed hand behind the handle bar (opening) or in front of it
-                // (closing), move it fast past the threshold, then lift away: the drawer coasts
-                // on while nothing touches it, so the next subtask starts with a free hand.
+                // (closing), move it fast past the threshold, then lift away. Carrying a block
+                // (a place follows, which must start with the hand on nothing but the block),
+                // let go as soon as the drawer would coast past the threshold by itself.
                 let h = frame("drawer_handle");
                 let r = down(0.0, 0.0);
                 let q = world.scene_obs()[1];
+                let carrying = Scripted::carried_block(world).is_some();
                 let (side, travel) = if *delta > 0.0 {
-                    if Scripted::carried_block(world).is_some() {
-                        // A place follows, which must start with a hand on nothing but the
-                        // block: stop the hand short and let the drawer coast past the
-                        // threshold.
-                        (1.0, delta - SHORT_PULL)
-                    } else {
-                        (1.0, delta + 0.035)
-                    }
+                    (1.0, delta + 0.035)
                 } else {
                     (-1.0, (-delta + 0.035).min(q + 0.01))
                 };
@@ -438,7 +492,17 @@ impl Scripted {
                 self.go(hook, r, CLOSE, 2);
                 let pulled = hook - Vector::new(0.0, side * travel, 0.0);
                 self.go(pulled, r, CLOSE, 0);
-                self.go(pulled + Vector::new(0.0, 0.0, 0.12), r, CLOSE, 30);
+                let retreat = Vector::new(0.0, 0.0, 0.12);
+                if carrying {
+                    self.release_last(Release {
+                        joint: 1,
+                        goal: q + delta + delta.signum() * RELEASE_MARGIN,
+                        dir: delta.signum(),
+                        decel: DRAWER_DECEL,
+                        retreat,
+                    });
+                }
+                self.go(pulled + retreat, r, CLOSE, 30);
             }
             Check::MovePart {
                 part: Part::Door,
@@ -450,16 +514,15 @@ impl Scripted {
                 let start = Vector::new(h.x + side * 0.045, h.y - 0.02, h.z);
                 self.approach(start + Vector::new(0.0, 0.0, 0.10), r, CLOSE);
                 self.go(start, r, CLOSE, 2);
-                // Push to just short of the threshold, then back off: the door coasts past it
-                // untouched (4 N of friction on 1.5 kg).
-                // Carrying a block (a place may follow, which needs a hand touching nothing but
-                // the block): stop the target 1.2 cm short of the threshold (the hand lags it)
-                // and back off, so the door crosses it coasting (on 18 chains with a slider move
-                // then a place, 4 mm short left the hand on the door in 12, 1.2 cm in 7, 2 cm in
-                // 9). Otherwise push the door all
-                // the way, so the compartment is fully open for the next grasp.
-                let travel = if Scripted::carried_block(world).is_some() {
-                    delta.abs() - 0.012
+                // Push the door all the way, so the compartment is fully open for the next
+                // grasp. Carrying a block (a place follows, which must start with the hand on
+                // nothing but the block), let go as soon as the door would coast past the
+                // threshold by itself: on the 72 of D's 1000 chains with a lift, a slider move
+                // and a place, stopping the hand 1.2 cm short gave avg len 3.49 (27 of 67
+                // places after the move), letting go by the predicted coast 4.25.
+                let carrying = Scripted::carried_block(world).is_some();
+                let travel = if carrying {
+                    delta.abs() + 0.02
                 } else {
                     let q = world.scene_obs()[0];
                     let [lo, hi] = world.part_ranges()[0];
@@ -471,7 +534,18 @@ impl Scripted {
                 };
                 let end = start - Vector::new(side * travel, 0.0, 0.0);
                 self.go(end, r, CLOSE, 0);
-                self.go(end + Vector::new(side * 0.03, -0.04, 0.10), r, CLOSE, 30);
+                let retreat = Vector::new(side * 0.03, -0.04, 0.10);
+                if carrying {
+                    let q = world.scene_obs()[0];
+                    self.release_last(Release {
+                        joint: 0,
+                        goal: q + delta + delta.signum() * RELEASE_MARGIN,
+                        dir: delta.signum(),
+                        decel: DOOR_DECEL,
+                        retreat,
+                    });
+                }
+                self.go(end + retreat, r, CLOSE, 30);
             }
             Check::Toggle {
                 light: LightName::Led,
@@ -535,6 +609,28 @@ impl Policy for Scripted {
                 self.plan_task(world, &check);
             }
         }
+        let parts = [obs.scene_obs[0], obs.scene_obs[1]];
+        let speeds = [parts[0] - self.last_parts[0], parts[1] - self.last_parts[1]];
+        self.last_parts = parts;
+        if let Some(rel) = self.plan.get(self.index).and_then(|w| w.release) {
+            if self.step_in_waypoint > 0
+                && rel.coasts_past(parts[rel.joint], speeds[rel.joint] * rel.dir)
+            {
+                // Back off from where the hand is now (the command runs ahead of it).
+                let tcp = Vector::from_slice(&obs.robot_obs[0..3]);
+                let r = self.last_cmd.1;
+                let w = &mut self.plan[self.index];
+                w.position = tcp;
+                w.rotation = r;
+                self.index += 1;
+                self.step_in_waypoint = 0;
+                if let Some(next) = self.plan.get_mut(self.index) {
+                    next.position = tcp + rel.retreat;
+                    next.rotation = r;
+                    next.steps = ((rel.retreat.length() / SPEED).ceil() as u32).max(1);
+                }
+            }
+        }
         let Some(w) = self.plan.get(self.index).copied() else {
             let (p, r) = self
                 .plan
@@ -566,6 +662,7 @@ impl Policy for Scripted {
             self.index += 1;
             self.step_in_waypoint = 0;
         }
+        self.last_cmd = (p, r);
         abs(p, r, w.gripper)
     }
 }
