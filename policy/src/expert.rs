@@ -14,6 +14,8 @@ const TRAVEL_Z: f32 = 0.60;
 /// Largest TCP move per control step along a planned path (m).
 const SPEED: f32 = 0.015;
 const OPEN: f32 = 1.0;
+/// How high above its resting height a rotated or pushed block is let go (m).
+const DROP: f32 = 0.02;
 /// The desk's front face (y), which the open drawer slides out from under.
 const DESK_FRONT_Y: f32 = -0.18;
 /// From the drawer's inside frame to the inner face of its front wall (y).
@@ -333,8 +335,10 @@ impl Scripted {
                 let up = at + Vector::new(0.0, 0.0, 0.025);
                 self.go(up, down(yaw, 0.0), CLOSE, 1);
                 self.go(up, down(yaw + turn, 0.0), CLOSE, 2);
+                // Let it drop the last millimetres: the check passes when it lands, with the
+                // fingers already off it, so the next subtask starts with a free block.
                 self.go(
-                    at + Vector::new(0.0, 0.0, 0.002),
+                    at + Vector::new(0.0, 0.0, DROP),
                     down(yaw + turn, 0.0),
                     CLOSE,
                     2,
@@ -353,8 +357,20 @@ impl Scripted {
                 };
                 let yaw = Scripted::grasp_yaw(world, i, yaw0);
                 let at = self.grasp_block(world, i, yaw);
-                // Slide it along the desk top, drifting back so it clears the button housing.
-                let to = Vector::new(at.x + dx.signum() * 0.125, at.y.max(-0.05), at.z - 0.002);
+                // Carry it clear of the desk top and let it drop: the check passes when it lands, with the fingers
+                // already off it (sliding it along the top passed with the hand still closed
+                // on it, and a push_into_drawer after a push never started with a free block:
+                // 17 of 17 failed in 1000 chains).
+                let lifted = at + Vector::new(0.0, 0.0, DROP);
+                self.go(lifted, down(yaw, 0.0), CLOSE, 1);
+                let to_x = at.x + dx.signum() * 0.125;
+                // Drift back only when the path passes the button: farther back, a block can
+                // end up touching the door's lower edge.
+                let b = frame("button_top");
+                let reach = 0.04 + 0.05;
+                let passes = at.x.min(to_x) - reach < b.x && b.x < at.x.max(to_x) + reach;
+                let y = if passes { at.y.max(-0.05) } else { at.y };
+                let to = Vector::new(to_x, y, lifted.z);
                 self.go(to, down(yaw, 0.0), CLOSE, 2);
                 self.set_gripper(OPEN, 3);
                 self.go(to + Vector::new(0.0, 0.0, 0.10), down(yaw, 0.0), OPEN, 30);
