@@ -14,6 +14,10 @@ const TRAVEL_Z: f32 = 0.60;
 /// Largest TCP move per control step along a planned path (m).
 const SPEED: f32 = 0.015;
 const OPEN: f32 = 1.0;
+/// The sliding cabinet's side walls' inner faces (±x), as every bundled desk has them.
+const CABINET_INNER_X: f32 = 0.42;
+/// Half the hand's length along its closing axis (the Panda hand is 20 cm across).
+const HAND_HALF_LENGTH: f32 = 0.1;
 /// How high above its resting height a rotated or pushed block is let go (m).
 const DROP: f32 = 0.02;
 /// The desk's front face (y), which the open drawer slides out from under.
@@ -435,8 +439,16 @@ impl Scripted {
                                 .fold(f32::MAX, f32::min);
                             to_blocks.min((x - door_x).abs() - 0.14)
                         };
-                        let mut c = b.min[0] - 0.03;
-                        while c <= b.max[0] + 0.0301 {
+                        // Within the sampling box: past it the block can end on the cabinet
+                        // floor beside the shelf (21 of 35 failed places in 1000 chains with
+                        // 3 cm either side).
+                        // And the hand, which lies along x under the roof, must not reach
+                        // the cabinet's side walls, or the block cannot be picked up again.
+                        let lo = b.min[0].max(-CABINET_INNER_X + HAND_HALF_LENGTH + 0.01);
+                        let hi = b.max[0].min(CABINET_INNER_X - HAND_HALF_LENGTH - 0.01);
+                        x = x.clamp(lo, hi.max(lo));
+                        let mut c = lo;
+                        while c <= hi + 0.0001 {
                             if clear(c) > clear(x) + 1e-4 {
                                 x = c;
                             }
