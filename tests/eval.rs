@@ -261,3 +261,32 @@ fn shards_cover_the_list() {
     ]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("expected 0 <= I < N"));
 }
+
+/// A block put down in the cabinet came to rest touching the shelf, but the narrow phase kept
+/// its manifold points 1.0-1.6 mm away, so the snapshot said it touched nothing and this
+/// place_in_slider failed (found in the 1000-chain expert run; contacts are now measured from
+/// the shapes' exact distance). With the manifold points this chain stops after 2 subtasks.
+#[test]
+fn a_block_at_rest_on_the_shelf_counts_as_placed() {
+    use playtable::sim::{chains, Scene, TaskTable};
+    let table = TaskTable::bundled();
+    let list = chains::parse_sequences(
+        r#"[[{"led": 1, "lightbulb": 0, "slider": "left", "drawer": "open", "red_block": "slider_right",
+              "blue_block": "slider_left", "pink_block": "table", "grasped": 0},
+             ["turn_off_led", "lift_red_block_slider", "place_in_slider", "move_slider_right", "push_into_drawer"]]]"#,
+        &table,
+    )
+    .unwrap();
+    let scene = Scene::load("D").unwrap();
+    let mut expert = playtable::policy::Scripted::new();
+    let r = playtable::eval::run_chain(
+        &scene,
+        &table,
+        0,
+        &list[0],
+        &mut expert,
+        playtable::eval::ChainOptions::default(),
+    )
+    .unwrap();
+    assert!(r.completed >= 3, "{:?}", r.failure);
+}

@@ -593,6 +593,7 @@ impl World {
     }
 
     fn contacts_of(&self, colliders: &[ColliderHandle]) -> ContactSet {
+        use rapier3d::parry::query;
         let threshold = self.scene.physics.contact_distance;
         let mut out = BTreeSet::new();
         for &c in colliders {
@@ -602,10 +603,14 @@ impl World {
                 } else {
                     pair.collider1
                 };
-                let touching = pair
-                    .manifolds()
-                    .iter()
-                    .any(|m| m.points.iter().any(|p| p.dist < threshold));
+                // The exact distance between the two shapes where they are now. The narrow
+                // phase's manifold points can be stale: a block resting still on the shelf
+                // kept points 1.0-1.6 mm away while the shapes touched (0 mm, 5 µm deep),
+                // and so "touched nothing".
+                let (a, b) = (&self.phys.colliders[c], &self.phys.colliders[other]);
+                let touching = query::distance(a.position(), a.shape(), b.position(), b.shape())
+                    .map(|d| d.distance < threshold)
+                    .unwrap_or(false);
                 if touching {
                     if let Some(owner) = self.owners.get(&other) {
                         out.insert(owner.clone());
