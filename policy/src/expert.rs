@@ -222,8 +222,16 @@ impl Scripted {
             .unwrap_or(self.from);
         let z = TRAVEL_Z.max(p.z);
         if cur.z < z - 0.01 {
+            // Rise with the hand as it is: closing open fingers that are still around a block
+            // just stacked or placed would pick it up again (11 of 11 failed unstacks in 1000
+            // chains started from a stack whose top block the door push had carried off).
             let keep = self.plan.last().map(|w| w.rotation).unwrap_or(self.from.1);
-            self.go(Vector::new(cur.x, cur.y, z), keep, gripper, 0);
+            let grip = self
+                .plan
+                .last()
+                .map(|w| w.gripper)
+                .unwrap_or(self.last_gripper);
+            self.go(Vector::new(cur.x, cur.y, z), keep, grip, 0);
         }
         // Cross in front of the cabinet, not over it: the door's top edge is higher than the
         // fingers at travel height.
