@@ -14,6 +14,8 @@ const TRAVEL_Z: f32 = 0.60;
 /// Largest TCP move per control step along a planned path (m).
 const SPEED: f32 = 0.015;
 const OPEN: f32 = 1.0;
+/// The open gripper's width between the fingers (m).
+const GRIPPER_OPEN: f32 = 0.08;
 /// The sliding cabinet's side walls' inner faces (±x), as every bundled desk has them.
 const CABINET_INNER_X: f32 = 0.42;
 /// Half the hand's length along its closing axis (the Panda hand is 20 cm across).
@@ -153,6 +155,13 @@ impl Scripted {
         // Under the cabinet roof the hand must lie along x (ψ near π/2 mod π); elsewhere stay
         // near the current wrist yaw.
         let under_roof = world.block_pose(i).translation.y > 0.02;
+        // Exactly along x when the block's x extent fits the open fingers: closing turns it
+        // square. A hand turned 22° to match a block reaches over the back wall, where the
+        // LED stands (13 of 38 failed lifts from the cabinet in 1000 chains).
+        let x_extent = 2.0 * (h[0] * yaw.cos().abs() + h[1] * yaw.sin().abs());
+        if under_roof && x_extent < GRIPPER_OPEN - 0.012 {
+            return FRAC_PI_2;
+        }
         let goal = if under_roof { FRAC_PI_2 } else { reference };
         let off = |a: f32| (wrap_near(a, goal, PI) - goal).abs();
         let best = candidates
