@@ -14,6 +14,9 @@ const TRAVEL_Z: f32 = 0.60;
 /// Largest TCP move per control step along a planned path (m).
 const SPEED: f32 = 0.015;
 const OPEN: f32 = 1.0;
+/// How far from the drawer's middle (x) a block may lie and still leave room for the fingers
+/// beside it: the inner walls are 15.5 cm out, a finger reaches 5.2 cm from the hand.
+const DRAWER_FREE_X: f32 = 0.08;
 /// The open gripper's width between the fingers (m).
 const GRIPPER_OPEN: f32 = 0.08;
 /// The sliding cabinet's side walls' inner faces (±x), as every bundled desk has them.
@@ -407,7 +410,12 @@ impl Scripted {
                 let yaw = Scripted::grasp_yaw(world, i, yaw0);
                 let at = self.grasp_block(world, i, yaw);
                 // Slide it over the front edge above the open drawer, then let go.
-                let over = Vector::new(at.x, -0.27, at.z + 0.01);
+                // Over the middle part of the drawer: a block dropped next to its side wall
+                // leaves no room for a finger when it is lifted out again (4 of 4 failed
+                // lifts of the red block from the drawer in 1000 chains).
+                let d = frame("drawer_inside").x;
+                let x = at.x.clamp(d - DRAWER_FREE_X, d + DRAWER_FREE_X);
+                let over = Vector::new(x, -0.27, at.z + 0.01);
                 self.go(over, down(yaw, 0.0), CLOSE, 2);
                 self.set_gripper(OPEN, 6);
                 self.go(over + Vector::new(0.0, 0.0, 0.12), down(yaw, 0.0), OPEN, 30);
