@@ -17,6 +17,13 @@ const OPEN: f32 = 1.0;
 /// How far from the drawer's middle (x) a block may lie and still leave room for the fingers
 /// beside it: the inner walls are 15.5 cm out, a finger reaches 5.2 cm from the hand.
 const DRAWER_FREE_X: f32 = 0.08;
+/// Extra room kept between a block placed in the cabinet and the door's plate (m), so the hand
+/// that lifts it later clears the door: on 67 chains with a place in the cabinet and a later
+/// lift from it, avg len 4.03 with none, 4.25 with 3 cm, 4.31 with 6 and 10 cm.
+const DOOR_ROOM: f32 = 0.06;
+/// The deepest y a grasp in the cabinet aims at (blocks pushed back to y 0.13 are gripped by
+/// their front part; 67-chain subset as above: 4.31 -> 4.37).
+const DEEP_GRIP_Y: f32 = 0.115;
 /// The open gripper's width between the fingers (m).
 const GRIPPER_OPEN: f32 = 0.08;
 /// The sliding cabinet's side walls' inner faces (±x), as every bundled desk has them.
@@ -265,7 +272,12 @@ impl Scripted {
 
     /// Grasp block `i` where it lies, with the given yaw.
     fn grasp_block(&mut self, world: &World, i: usize, yaw: f32) -> Vector {
-        let c = world.block_pose(i).translation;
+        let mut c = world.block_pose(i).translation;
+        if c.y > 0.02 {
+            // Deep in the cabinet, grip the block's front part: the hand stays clear of the
+            // back wall and what stands on it.
+            c.y = c.y.min(DEEP_GRIP_Y);
+        }
         let r = down(yaw, 0.0);
         self.approach(Vector::new(c.x, c.y, c.z + 0.10), r, OPEN);
         let at = Vector::new(c.x, c.y, c.z + 0.004);
@@ -462,7 +474,7 @@ impl Scripted {
                                 .iter()
                                 .map(|o| (x - o).abs())
                                 .fold(f32::MAX, f32::min);
-                            to_blocks.min((x - door_x).abs() - 0.14)
+                            to_blocks.min((x - door_x).abs() - 0.14 - DOOR_ROOM)
                         };
                         // Within the sampling box: past it the block can end on the cabinet
                         // floor beside the shelf (21 of 35 failed places in 1000 chains with
