@@ -25,7 +25,7 @@ struct Cli {
 enum Command {
     /// Bodies, joints with ranges, cameras and surfaces of a scene.
     Info {
-        /// Bundled scene name (A, B, C, D) or path to a scene .toml file.
+        /// Bundled scene name (A, B, C, D, swapped) or path to a scene .toml file.
         #[arg(long, default_value = "D")]
         scene: String,
         /// Print JSON instead of text.
@@ -157,7 +157,7 @@ enum Command {
 /// Which scene, and the state to start from.
 #[derive(clap::Args)]
 struct StartArgs {
-    /// Bundled scene name (A, B, C, D) or path to a scene .toml file.
+    /// Bundled scene name (A, B, C, D, swapped) or path to a scene .toml file.
     #[arg(long, default_value = "D")]
     scene: String,
     /// Reset file {"robot_obs": [...15], "scene_obs": [...24]}; default: a seeded random layout.
