@@ -206,7 +206,8 @@ struct EvalArgs {
     /// With `--record failures`, record at most this many (the first failed chains by index).
     #[arg(long, default_value_t = 10)]
     max_recordings: usize,
-    /// Apply the scene's seeded visual [variation] to each chain (seeded by seed and chain).
+    /// Apply the scene's seeded [variation] (looks, block sizes, distractors) to each chain,
+    /// drawn from (seed, chain index).
     #[arg(long)]
     vary: bool,
     #[command(flatten)]

@@ -70,7 +70,7 @@ pub struct RunId {
     pub shard: Option<(usize, usize)>,
     /// Whether cameras were rendered.
     pub render: bool,
-    /// Whether each chain saw its seeded visual variation (`--vary`).
+    /// Whether each chain saw its seeded [variation] (`--vary`).
     #[serde(default)]
     pub vary: bool,
 }
