@@ -1,6 +1,7 @@
 //! The robot: CALVIN's controller (spec 2.3-2.6) on a rapier multibody.
 
-use rapier3d::math::{Pose, Rotation, Vector};
+use rapier3d::math::{Jacobian, Pose, Rotation, Vector};
+use rapier3d::na;
 use rapier3d::prelude::*;
 
 use crate::action::{gripper_opens, Action, Orientation};
@@ -28,8 +29,17 @@ pub struct Robot {
     pub target_euler: [f32; 3],
     /// The last gripper command (+1 open, -1 close).
     pub gripper_action: f32,
+    /// The rest pose the IK's null space pulls toward (the scene's neutral joints).
+    rest: [f32; 7],
     ik_scratch: DVector,
 }
+
+/// The IK's damping (λ in the damped pseudo-inverse).
+const IK_DAMPING: f32 = 0.05;
+/// Iterations per solve at most (each a forward-kinematics pass and a 6x6 inverse).
+const IK_MAX_ITERS: usize = 30;
+/// The IK stops once the hand is this close to the target (m, and rad).
+const IK_EPSILON: f32 = 1.0e-5;
 
 /// A TCP pose in world coordinates.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -45,6 +55,7 @@ impl Robot {
     pub fn new(
         urdf: &LoadedUrdf,
         control: &RobotControl,
+        rest: [f32; 7],
         world: &mut PhysicsWorld,
     ) -> Result<Robot> {
         let mut arm = Vec::with_capacity(7);
@@ -121,6 +132,7 @@ impl Robot {
             target_position: Vector::ZERO,
             target_euler: [0.0; 3],
             gripper_action: 1.0,
+            rest,
             ik_scratch: DVector::zeros(ndofs),
         };
         // Finger 2 only follows; its own motor stays off.
@@ -226,54 +238,79 @@ impl Robot {
         self.apply_gripper(world, action.gripper());
     }
 
-    /// Damped-least-squares IK of the hand for a TCP target, from the measured joints,
-    /// clipped to the controller's joint limits.
+    /// Damped-least-squares IK of the hand for a TCP target, from the measured joints, with
+    /// CALVIN's null-space pull toward the rest pose (spec 2.6: pybullet's null-space variant
+    /// with the neutral joints as rest poses), clipped to the controller's joint limits.
+    ///
+    /// Without the pull the redundant arm drifts along its self-motion over a chain: measured on
+    /// D's 1000 expert chains, an arm that had pushed a block at the desk's far right ended with
+    /// joint 1 at -2.4 rad and joint 2 at -1.0 (neutral -1.2 and +1.0), elbow at its limit, and
+    /// could no longer hold the hand at travel height.
     fn solve_ik(&mut self, world: &PhysicsWorld, position: Vector, rotation: Rotation) -> [f32; 7] {
         let world_from_tcp = Pose::from_parts(position, rotation);
         let mut world_from_hand = world_from_tcp * self.hand_from_tcp.inverse();
-        // rapier's IK turns by the target-times-inverse quaternion's scaled axis, which goes the
-        // long way round when the two quaternions lie in opposite hemispheres (measured: a
-        // 1.5 cm move flipped the wrist by 1.5 rad). Pick the target's sign nearest the hand.
+        // The angular error below is the target-times-inverse quaternion's scaled axis, which
+        // goes the long way round when the two quaternions lie in opposite hemispheres
+        // (measured: a 1.5 cm move flipped the wrist by 1.5 rad). Pick the target's sign
+        // nearest the hand.
         let current = world.bodies[self.hand_body].position().rotation;
         if world_from_hand.rotation.dot(current) < 0.0 {
             world_from_hand.rotation = -world_from_hand.rotation;
         }
         let (mb, _) = world.multibody_joints.get(self.arm[0]).expect("arm joint");
-        let options = InverseKinematicsOption {
-            damping: 0.05,
-            max_iters: 30,
-            constrained_axes: JointAxesMask::all(),
-            epsilon_linear: 1.0e-5,
-            epsilon_angular: 1.0e-5,
-        };
-        if self.ik_scratch.len() != mb.ndofs() {
-            self.ik_scratch = DVector::zeros(mb.ndofs());
+        let ndofs = mb.ndofs();
+        if self.ik_scratch.len() != ndofs {
+            self.ik_scratch = DVector::zeros(ndofs);
         }
         self.ik_scratch.fill(0.0);
-        let fingers: Vec<usize> = self
-            .fingers
-            .iter()
-            .map(|h| {
-                world
-                    .multibody_joints
-                    .get(*h)
-                    .map(|(_, l)| l)
-                    .unwrap_or(usize::MAX)
-            })
-            .collect();
-        mb.inverse_kinematics(
-            &world.bodies,
-            self.hand_link_id,
-            &options,
-            &world_from_hand,
-            |link| !fingers.contains(&link.link_id()),
-            &mut self.ik_scratch,
-        );
-        let mut q = self.joint_positions(world);
-        for (k, h) in self.arm.iter().enumerate() {
-            let (mb, link) = world.multibody_joints.get(*h).expect("arm joint");
-            let id = mb.link(link).expect("arm link").assembly_id();
-            q[k] = (q[k] + self.ik_scratch[id])
+        let q0 = self.joint_positions(world);
+        let ids = self.arm.map(|h| {
+            let (mb, link) = world.multibody_joints.get(h).expect("arm joint");
+            mb.link(link).expect("arm link").assembly_id()
+        });
+        let branch = mb.kinematic_branch(self.hand_link_id);
+        let mut jacobian = Jacobian::zeros(ndofs);
+        let mut pull = DVector::zeros(ndofs);
+        let damping2 = IK_DAMPING * IK_DAMPING;
+        for iteration in 0..IK_MAX_ITERS {
+            let pose = mb.forward_kinematics_single_branch(
+                &world.bodies,
+                &branch,
+                Some(self.ik_scratch.as_slice()),
+                Some(&mut jacobian),
+            );
+            // Only the arm moves: the branch holds nothing else, but keep the fingers' columns
+            // out whatever the URDF's order.
+            for c in 0..ndofs {
+                if !ids.contains(&c) {
+                    jacobian.column_mut(c).fill(0.0);
+                }
+            }
+            let lin = world_from_hand.translation - pose.translation;
+            let ang = (world_from_hand.rotation * pose.rotation.inverse()).to_scaled_axis();
+            let error = na::Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z);
+            // The pull goes in once, on the first iteration, and the rest solve the task
+            // alone: pulled on every iteration, the damped projection leaks into the hand's
+            // pose (measured: 0.13 rad of yaw error holding the drawer handle).
+            if iteration > 0 && lin.length() <= IK_EPSILON && ang.length() <= IK_EPSILON {
+                break;
+            }
+            pull.fill(0.0);
+            if iteration == 0 {
+                for (k, &id) in ids.iter().enumerate() {
+                    pull[id] = self.control.ik_rest_gain * (self.rest[k] - q0[k]);
+                }
+            }
+            // dq = J⁺ e + (I - J⁺J) z = J⁺ (e - J z) + z, with the damped pseudo-inverse
+            // J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹.
+            let jjt = &jacobian * jacobian.transpose() + na::Matrix6::identity() * damping2;
+            let inv = jjt.try_inverse().unwrap_or_else(na::Matrix6::identity);
+            let rhs = inv * (error - &jacobian * &pull);
+            self.ik_scratch += jacobian.transpose() * rhs + &pull;
+        }
+        let mut q = q0;
+        for (k, &id) in ids.iter().enumerate() {
+            q[k] = (q0[k] + self.ik_scratch[id])
                 .clamp(self.control.ik_lower[k], self.control.ik_upper[k]);
         }
         q

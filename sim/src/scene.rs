@@ -148,6 +148,9 @@ pub struct RobotControl {
     pub ik_lower: [f32; 7],
     /// Upper arm joint limits the IK output is clipped to.
     pub ik_upper: [f32; 7],
+    /// Share of the way toward the neutral joints the IK's null-space pull asks for on each
+    /// control step (CALVIN's IK pulls toward them as pybullet's rest poses); 0 turns it off.
+    pub ik_rest_gain: f32,
     /// Metres per unit of a relative position action.
     pub max_rel_pos: f32,
     /// Radians per unit of a relative orientation action.
@@ -181,6 +184,7 @@ impl Default for RobotControl {
                 -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973,
             ],
             ik_upper: [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
+            ik_rest_gain: 0.1,
             max_rel_pos: 0.02,
             max_rel_orn: 0.05,
             arm_stiffness: 2500.0,
@@ -692,6 +696,12 @@ impl Scene {
                 c.ik_upper.to_vec(),
                 ANGLE,
                 "radians",
+            ),
+            (
+                "robot.control.ik_rest_gain".into(),
+                vec![c.ik_rest_gain],
+                1.0,
+                "a share per control step",
             ),
             (
                 "robot.control.max_rel_pos".into(),

@@ -255,7 +255,7 @@ impl World {
                 }
             }
         }
-        let robot = Robot::new(&robot_urdf, &r.control, &mut phys)?;
+        let robot = Robot::new(&robot_urdf, &r.control, r.neutral_joints, &mut phys)?;
 
         // Desk.
         let d = &scene.desk;
