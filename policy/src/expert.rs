@@ -17,13 +17,21 @@ const OPEN: f32 = 1.0;
 /// How far from the drawer's middle (x) a block may lie and still leave room for the fingers
 /// beside it: the inner walls are 15.5 cm out, a finger reaches 5.2 cm from the hand.
 const DRAWER_FREE_X: f32 = 0.08;
-/// Extra room kept between a block placed in the cabinet and the door's plate (m), so the hand
-/// that lifts it later clears the door: on 67 chains with a place in the cabinet and a later
-/// lift from it, avg len 4.03 with none, 4.25 with 3 cm, 4.31 with 6 and 10 cm.
-const DOOR_ROOM: f32 = 0.06;
+/// Room kept between a block placed in the cabinet and the door's plate (m): the hand, which
+/// lies along x there, is 20 cm long and the plate slopes back over the shelf, so a hand
+/// within its half-length of the plate is pushed back against the cabinet's back wall with the
+/// block (then neither can be lifted out again).
+const DOOR_ROOM: f32 = HAND_HALF_LENGTH + 0.01;
 /// The deepest y a grasp in the cabinet aims at (blocks pushed back to y 0.13 are gripped by
 /// their front part; 67-chain subset as above: 4.31 -> 4.37).
 const DEEP_GRIP_Y: f32 = 0.115;
+/// Room kept between a finger's place beside a block and the next block: from a block's centre,
+/// half the open gripper, a finger (2 cm) and 5 mm of margin, beyond the wider of the two
+/// blocks' half extents.
+const FINGER_ROOM: f32 = GRIPPER_OPEN / 2.0 + 0.025;
+/// Room beyond the needed clearances up to which a cabinet place prefers more room over staying
+/// near the scene's spot (m).
+const PLACE_SLACK: f32 = 0.02;
 /// The open gripper's width between the fingers (m).
 const GRIPPER_OPEN: f32 = 0.08;
 /// The sliding cabinet's side walls' inner faces (±x), as every bundled desk has them.
@@ -179,6 +187,13 @@ impl Scripted {
             .min_by(|a, b| off(*a).total_cmp(&off(*b)))
             .unwrap_or(across_y);
         wrap_near(best, if under_roof { FRAC_PI_2 } else { reference }, PI)
+    }
+
+    /// Half of block `i`'s extent along x, as it lies.
+    fn half_x(world: &World, i: usize) -> f32 {
+        let h = world.block_half_extents(i);
+        let yaw = euler_from_quat(world.block_pose(i).rotation)[2];
+        h[0] * yaw.cos().abs() + h[1] * yaw.sin().abs()
     }
 
     /// Waypoint helper: move to `p` with `r`, steps from the distance.
@@ -456,23 +471,38 @@ impl Scripted {
                         (Some(e), false) => ("slider_left", e.slider_left),
                         (None, _) => ("", [0.0, 0.09, 0.46]),
                     };
-                    // The open compartment may hold a block already: take the spot along it
-                    // farthest from the others.
-                    let others: Vec<f32> = (0..world.num_blocks())
+                    // The open compartment may hold a block already, and the door's plate
+                    // may cover part of it (the plate spans ±0.14 m around the handle). Both
+                    // blocks must later be gripped with the hand along x, a finger on either
+                    // side: keep the fingers' room between them and the door's room from the
+                    // plate, and within that stay nearest the usual spot. (Taking the spot
+                    // farthest from both put the small block at the shelf's ends, against the
+                    // side walls or 6 mm from the other block: 16 of 17 failed lifts of the
+                    // blue block from the cabinet in 1000 chains followed the expert's own
+                    // place.)
+                    let others: Vec<(f32, f32)> = (0..world.num_blocks())
                         .filter(|&i| Some(i) != held)
-                        .map(|i| world.block_pose(i).translation)
-                        .filter(|b| b.y > 0.02 && b.z > 0.44)
-                        .map(|b| b.x)
+                        .filter(|&i| {
+                            let b = world.block_pose(i).translation;
+                            b.y > 0.02 && b.z > 0.44
+                        })
+                        .map(|i| {
+                            (
+                                world.block_pose(i).translation.x,
+                                Scripted::half_x(world, i),
+                            )
+                        })
                         .collect();
+                    let held_half = held.map(|i| Scripted::half_x(world, i)).unwrap_or(0.02);
                     let mut x = p[0];
+                    let mut y = p[1];
                     if let Some(b) = world.scene.surfaces.get(name) {
-                        // The door may cover part of the compartment (its plate spans ±0.14 m
-                        // around the handle).
                         let door_x = frame("door_handle").x;
-                        let clear = |x: f32| {
+                        // How much room is left over at x (negative: too little).
+                        let slack = |x: f32| {
                             let to_blocks = others
                                 .iter()
-                                .map(|o| (x - o).abs())
+                                .map(|&(o, half)| (x - o).abs() - half.max(held_half) - FINGER_ROOM)
                                 .fold(f32::MAX, f32::min);
                             to_blocks.min((x - door_x).abs() - 0.14 - DOOR_ROOM)
                         };
@@ -483,16 +513,33 @@ impl Scripted {
                         // the cabinet's side walls, or the block cannot be picked up again.
                         let lo = b.min[0].max(-CABINET_INNER_X + HAND_HALF_LENGTH + 0.01);
                         let hi = b.max[0].min(CABINET_INNER_X - HAND_HALF_LENGTH - 0.01);
-                        x = x.clamp(lo, hi.max(lo));
-                        let mut c = lo;
-                        while c <= hi + 0.0001 {
-                            if clear(c) > clear(x) + 1e-4 {
-                                x = c;
+                        // The x in [lo, hi] (5 mm steps) with the most room up to
+                        // PLACE_SLACK, then nearest the spot.
+                        let pick = |room: &dyn Fn(f32) -> f32| {
+                            let score = |c: f32| (room(c).min(PLACE_SLACK), -(c - p[0]).abs());
+                            let mut best = p[0].clamp(lo, hi.max(lo));
+                            let mut c = lo;
+                            while c <= hi + 0.0001 {
+                                if score(c) > score(best) {
+                                    best = c;
+                                }
+                                c += 0.005;
                             }
-                            c += 0.01;
+                            best
+                        };
+                        x = pick(&slack);
+                        if slack(x) < 0.0 {
+                            // No room beside the block already there (one at the spot leaves
+                            // none in D): put this one in front of it, at the sampling box's
+                            // front edge less 5 mm, 7 mm clear of a block at the spot; the
+                            // fingers gripping either one close along x and are 2 cm wide
+                            // along y, so they miss the other (1000 chains: lifts of the blue
+                            // block from the cabinet 149/166 -> 163/166).
+                            x = pick(&|c: f32| (c - door_x).abs() - 0.14 - DOOR_ROOM);
+                            y = b.min[1] - 0.005;
                         }
                     }
-                    Vector::new(x, p[1], p[2] + 0.008)
+                    Vector::new(x, y, p[2] + 0.008)
                 };
                 let target = Vector::new(dest.x, dest.y, dest.z + below);
                 self.approach(target + Vector::new(0.0, 0.0, 0.06), down(yaw, 0.0), CLOSE);
