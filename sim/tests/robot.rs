@@ -1,4 +1,4 @@
-//! The robot against CALVIN's numbers: neutral FK, relative actions.
+//! The robot against CALVIN's numbers: neutral FK, relative actions, the IK's rest pose.
 
 use playtable_sim::chains::EVAL_ROBOT_OBS;
 use playtable_sim::{Action, Scene, World};
@@ -66,5 +66,78 @@ fn constant_relative_x_moves_two_cm_per_step() {
     assert!(
         (o[1] + 0.2313).abs() < 0.01 && (o[2] - 0.5713).abs() < 0.01,
         "{o:?}"
+    );
+}
+
+/// Joint-space distance from the neutral pose.
+fn off_neutral(w: &World) -> f32 {
+    let q = &w.robot_obs()[7..14];
+    let rest = w.scene.robot.neutral_joints;
+    q.iter()
+        .zip(rest)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f32>()
+        .sqrt()
+}
+
+/// Takes the hand from the neutral pose around the desk three times (far right and low, where
+/// long chains twisted the arm, then far left) and back, as absolute Cartesian targets with the
+/// neutral orientation; returns the joints' distance from neutral at the end and how far the hand
+/// ended from where it started.
+fn tour(gain: f32) -> (f32, f32) {
+    let mut scene = Scene::load("D").expect("bundled scene D");
+    scene.robot.control.ik_rest_gain = gain;
+    let mut w = World::new(&scene).expect("world D");
+    let o = w.robot_obs();
+    let start = [o[0], o[1], o[2]];
+    let euler = [o[3], o[4], o[5]];
+    let stops = [[0.36, -0.13, 0.47], [-0.3, 0.0, 0.6], start];
+    let mut at = start;
+    for _ in 0..3 {
+        for to in stops {
+            for k in 1..=40 {
+                let t = k as f32 / 40.0;
+                let p = [0, 1, 2].map(|i| at[i] + (to[i] - at[i]) * t);
+                w.step(&Action::CartesianAbs {
+                    position: p,
+                    orientation: playtable_sim::Orientation::Euler(euler),
+                    gripper: 1.0,
+                });
+            }
+            at = to;
+        }
+    }
+    for _ in 0..30 {
+        w.step(&Action::CartesianAbs {
+            position: start,
+            orientation: playtable_sim::Orientation::Euler(euler),
+            gripper: 1.0,
+        });
+    }
+    let e = w.robot_obs();
+    let miss = (0..3)
+        .map(|k| (e[k] - start[k]).powi(2))
+        .sum::<f32>()
+        .sqrt();
+    (off_neutral(&w), miss)
+}
+
+#[test]
+fn the_ik_keeps_the_arm_near_neutral_over_long_moves() {
+    let (with, miss) = tour(0.1);
+    let (without, miss0) = tour(0.0);
+    eprintln!(
+        "off neutral after the tour: {with} rad with the pull (hand {miss} m from its start), \
+         {without} without ({miss0} m)"
+    );
+    // Both bring the hand back; only the pull brings the arm back (measured 0.006 vs 0.83 rad).
+    assert!(
+        miss < 2e-3 && miss0 < 2e-3,
+        "hand ended {miss} / {miss0} m off"
+    );
+    assert!(with < 0.05, "the arm ended {with} rad from neutral");
+    assert!(
+        without > 0.3,
+        "without the pull the arm ended only {without} rad off"
     );
 }
