@@ -4,9 +4,11 @@
 //! press the button: it drives the TCP over the button with relative actions (CALVIN's default
 //! action space), presses, and lets go. A learned model would replace `step`.
 
-use playtable::eval::{evaluate_with, score};
+#![allow(clippy::print_stdout)]
+
+use playtable::eval::Evaluator;
 use playtable::policy::{Observation, Policy};
-use playtable::sim::{chains, Action, Scene, TaskTable};
+use playtable::sim::{Action, Scene};
 
 /// Presses the button whatever it is asked; the lamp tasks succeed, the others fail.
 #[derive(Default)]
@@ -47,11 +49,14 @@ impl Policy for ButtonPresser {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let scene = Scene::load("D")?;
-    let table = TaskTable::bundled();
-    let list = chains::generate(&table, 20, 0);
-    let results = evaluate_with(&scene, &list, 2, |_| Box::new(ButtonPresser::default()))?;
-    let s = score(&results);
+    let outcome = Evaluator::new(Scene::load("D")?, "D")
+        .policy("button_presser", |_chain| {
+            Ok(Box::new(ButtonPresser::default()))
+        })
+        .chains(20)
+        .jobs(2)
+        .run()?;
+    let s = &outcome.report.scores;
     println!("avg len {:.3} over {} chains", s.avg_len, s.chains);
     for (task, t) in &s.per_task {
         if t.success > 0 {

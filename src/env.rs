@@ -2,7 +2,7 @@
 
 use playtable_render::{CameraSpec, Frame, Item, Lens, Material, Pattern, Renderer, Shape};
 use playtable_sim::urdf::VisualGeometry;
-use playtable_sim::{Finish, Scene, World};
+use playtable_sim::{Action, Finish, Scene, World};
 use rapier3d::math::Vector;
 
 /// Errors of the environment.
@@ -11,6 +11,9 @@ pub enum EnvError {
     /// The simulation failed (scene, URDF, state).
     #[error(transparent)]
     Sim(#[from] playtable_sim::SimError),
+    /// A task cannot be judged in this scene (a configuration error).
+    #[error(transparent)]
+    Task(#[from] playtable_sim::TaskError),
     /// The renderer failed.
     #[error(transparent)]
     Render(#[from] playtable_render::RenderError),
@@ -58,7 +61,8 @@ impl CameraImage {
     }
 }
 
-/// The world and, optionally, a renderer for its cameras.
+/// The world and, optionally, a renderer for its cameras: what every rollout, evaluation
+/// chain and Python environment steps.
 pub struct Env {
     /// The physics world.
     pub world: World,
@@ -68,9 +72,22 @@ pub struct Env {
 impl Env {
     /// Builds the world of a scene, and a renderer when `render` is set.
     pub fn new(scene: &Scene, render: bool) -> Result<Env, EnvError> {
-        let world = World::new(scene)?;
         let renderer = if render { Some(Renderer::new()?) } else { None };
-        Ok(Env { world, renderer })
+        Env::with_renderer(scene, renderer)
+    }
+
+    /// Builds the world of a scene around a renderer made earlier (one a worker reuses from
+    /// chain to chain), or none.
+    pub fn with_renderer(scene: &Scene, renderer: Option<Renderer>) -> Result<Env, EnvError> {
+        Ok(Env {
+            world: World::new(scene)?,
+            renderer,
+        })
+    }
+
+    /// Gives the renderer back, for the next environment.
+    pub fn into_renderer(self) -> Option<Renderer> {
+        self.renderer
     }
 
     /// The renderer, if any.
@@ -78,18 +95,19 @@ impl Env {
         self.renderer.as_ref()
     }
 
-    /// The renderer, mutably, if any.
-    pub fn renderer_mut(&mut self) -> Option<&mut Renderer> {
-        self.renderer.as_mut()
+    /// Resets the world to CALVIN's state vectors.
+    pub fn reset(&mut self, robot_obs: &[f32], scene_obs: &[f32]) -> Result<(), EnvError> {
+        Ok(self.world.reset_from_obs(robot_obs, scene_obs)?)
     }
 
-    /// The scene's cameras at the current state, static ones first, in name order.
-    pub fn cameras(&self) -> Result<Vec<(String, CameraSpec)>, EnvError> {
-        camera_specs(&self.world)
+    /// Applies one action for one control period.
+    pub fn step(&mut self, action: &Action) {
+        self.world.step(action);
     }
 
-    /// Renders every camera of the scene when the environment has a renderer; nothing when not.
-    pub fn camera_images(&mut self) -> Result<Vec<CameraImage>, EnvError> {
+    /// Renders every camera of the scene when the environment has a renderer; nothing when
+    /// not.
+    pub fn images(&mut self) -> Result<Vec<CameraImage>, EnvError> {
         render_cameras(&self.world, self.renderer.as_mut())
     }
 
@@ -100,7 +118,7 @@ impl Env {
         Ok(renderer.render(&items(&self.world), specs)?)
     }
 
-    /// Renders every camera of the scene.
+    /// Renders every camera of the scene; an error without a renderer.
     pub fn render(&mut self) -> Result<Vec<CameraImage>, EnvError> {
         let renderer = self.renderer.as_mut().ok_or(EnvError::NoRenderer)?;
         render_cameras(&self.world, Some(renderer))
@@ -108,7 +126,7 @@ impl Env {
 }
 
 /// Renders every camera of the world's scene; nothing without a renderer.
-pub fn render_cameras(
+fn render_cameras(
     world: &World,
     renderer: Option<&mut Renderer>,
 ) -> Result<Vec<CameraImage>, EnvError> {
@@ -127,7 +145,7 @@ pub fn render_cameras(
 }
 
 /// Lights the renderer as the world's scene says (`[lighting]`, varied by `eval --vary`).
-pub fn set_scene_lighting(renderer: &mut Renderer, world: &World) {
+fn set_scene_lighting(renderer: &mut Renderer, world: &World) {
     let l = &world.scene.lighting;
     renderer.set_lighting(playtable_render::Lighting {
         toward_light: l.toward_light,

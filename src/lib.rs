@@ -2,8 +2,8 @@
 //! robot manipulation.
 //!
 //! The physics world lives in [`sim`], the cameras in [`render`], policies in [`policy`];
-//! this crate joins them into an [`env::Env`], runs CALVIN's evaluation protocol ([`eval`],
-//! [`run`]), records rollouts to MCAP and replays them ([`record`], [`replay`], [`export`]),
+//! this crate joins them into an [`env::Env`], runs CALVIN's evaluation protocol
+//! ([`eval::Evaluator`]), records rollouts to MCAP and replays them ([`record`], [`replay`], [`export`]),
 //! gates and reports results for CI ([`gates`], [`reports`], [`testing`]), and reads and
 //! writes the command line's files ([`files`], [`images`], [`rollout`]).
 
@@ -22,5 +22,4 @@ pub mod record;
 pub mod replay;
 pub mod reports;
 pub mod rollout;
-pub mod run;
 pub mod testing;

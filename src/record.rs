@@ -108,6 +108,32 @@ pub struct RecordingMeta {
     pub variation_seed: Option<u64>,
 }
 
+impl RecordingMeta {
+    /// The metadata of a recording of `scene` (as named on the command line, with its own
+    /// name and content hash) from `start`, by `policy`; no seed, chain, renderer or
+    /// variation until set.
+    pub fn new(
+        scene: &str,
+        scene_name: &str,
+        scene_hash: &str,
+        start: Start,
+        policy: &str,
+    ) -> RecordingMeta {
+        RecordingMeta {
+            scene: scene.to_string(),
+            scene_name: scene_name.to_string(),
+            scene_hash: scene_hash.to_string(),
+            seed: 0,
+            start,
+            chain: None,
+            policy: policy.to_string(),
+            playtable_version: env!("CARGO_PKG_VERSION").to_string(),
+            renderer: None,
+            variation_seed: None,
+        }
+    }
+}
+
 /// Name of the metadata record and of its JSON key.
 pub const META_NAME: &str = "playtable";
 

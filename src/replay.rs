@@ -10,7 +10,6 @@ use serde::Serialize;
 use serde_json::Value;
 
 use crate::record::{topics, RecordError, RecordingMeta, Start, META_NAME};
-use crate::run::scene_hash;
 
 /// One channel of a recording.
 #[derive(Debug, Clone, Serialize)]
@@ -186,7 +185,7 @@ impl Recording {
     pub fn scene(&self, scene: Option<&str>) -> Result<Scene, ReplayError> {
         let spec = scene.unwrap_or(&self.meta.scene);
         let scene = Scene::load(spec)?;
-        let hash = scene_hash(&scene).map_err(|e| ReplayError::Scene(e.to_string()))?;
+        let hash = scene.content_hash()?;
         if hash != self.meta.scene_hash {
             return Err(ReplayError::SceneChanged {
                 spec: spec.to_string(),

@@ -3,10 +3,8 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use serde_json::Value;
-
-use crate::eval::ChainResult;
-use crate::run::recording_path;
+use crate::eval::recording_path;
+use crate::eval::{ChainResult, RunReport};
 
 fn xml_escape(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
@@ -28,17 +26,13 @@ fn xml_escape(s: &str) -> String {
 /// JUnit XML: a `testsuite` for the run, a `testcase` per chain (time: simulated seconds), a
 /// `failure` on each chain that did not finish its five subtasks, naming the failed subtask,
 /// its instruction, why its check failed and the chain's recording when there is one.
-pub fn junit(report: &Value, results: &[ChainResult], out: &Path, period_s: f64) -> String {
+pub fn junit(report: &RunReport, results: &[ChainResult], out: &Path) -> String {
+    let period_s = report.control_period_s;
     let name = format!(
         "playtable eval: policy {} on scene {}",
-        report["policy"].as_str().unwrap_or("?"),
-        report["scene"].as_str().unwrap_or("?")
+        report.policy, report.scene
     );
-    let class = format!(
-        "playtable.{}.{}",
-        report["scene"].as_str().unwrap_or("scene"),
-        report["policy"].as_str().unwrap_or("policy")
-    );
+    let class = format!("playtable.{}.{}", report.scene, report.policy);
     let failures = results
         .iter()
         .filter(|r| r.completed < r.tasks.len())
@@ -58,18 +52,19 @@ pub fn junit(report: &Value, results: &[ChainResult], out: &Path, period_s: f64)
         results.len()
     );
     let _ = writeln!(x, "    <properties>");
-    for key in [
-        "scene",
-        "scene_hash",
-        "policy",
-        "seed",
-        "avg_len",
-        "playtable_version",
-    ] {
-        let v = match &report[key] {
-            Value::String(s) => s.clone(),
-            v => v.to_string(),
-        };
+    let properties = [
+        ("scene", report.scene.clone()),
+        ("scene_hash", report.scene_hash.clone()),
+        ("policy", report.policy.clone()),
+        ("seed", report.seed.to_string()),
+        // As serde_json writes an f64, so the property reads as results.json does.
+        (
+            "avg_len",
+            serde_json::json!(report.scores.avg_len).to_string(),
+        ),
+        ("playtable_version", report.playtable_version.clone()),
+    ];
+    for (key, v) in properties {
         let _ = writeln!(
             x,
             "      <property name=\"{key}\" value=\"{}\"/>",
@@ -121,32 +116,28 @@ pub fn junit(report: &Value, results: &[ChainResult], out: &Path, period_s: f64)
 
 /// A Markdown summary for a CI job page: success@1..5, average length, per-task table, and
 /// the gates that failed.
-pub fn summary(report: &Value, gate_failures: &[String]) -> String {
+pub fn summary(report: &RunReport, gate_failures: &[String]) -> String {
+    let s = &report.scores;
     let mut m = String::new();
     let _ = writeln!(
         m,
         "## playtable: policy `{}` on scene {}, {} chains\n",
-        report["policy"].as_str().unwrap_or("?"),
-        report["scene"].as_str().unwrap_or("?"),
-        report["chains"]
+        report.policy, report.scene, s.chains
     );
     let _ = writeln!(
         m,
         "| tasks in a row | 1 | 2 | 3 | 4 | 5 | average length |\n|---|---|---|---|---|---|---|"
     );
-    let sr: Vec<String> = (0..5)
-        .map(|k| {
-            format!(
-                "{:.1}%",
-                report["success_rate"][k].as_f64().unwrap_or(0.0) * 100.0
-            )
-        })
+    let sr: Vec<String> = s
+        .success_rate
+        .iter()
+        .map(|r| format!("{:.1}%", r * 100.0))
         .collect();
     let _ = writeln!(
         m,
         "| success | {} | **{:.3}** |\n",
         sr.join(" | "),
-        report["avg_len"].as_f64().unwrap_or(0.0)
+        s.avg_len
     );
     if gate_failures.is_empty() {
         m.push_str("All gates passed.\n\n");
@@ -158,25 +149,19 @@ pub fn summary(report: &Value, gate_failures: &[String]) -> String {
         m.push('\n');
     }
     m.push_str("| task | success / attempts | rate |\n|---|---|---|\n");
-    if let Some(tasks) = report["per_task"].as_object() {
-        for (name, t) in tasks {
-            let (s, a) = (
-                t["success"].as_u64().unwrap_or(0),
-                t["attempts"].as_u64().unwrap_or(0),
-            );
-            let _ = writeln!(
-                m,
-                "| {name} | {s} / {a} | {:.1}% |",
-                100.0 * s as f64 / a.max(1) as f64
-            );
-        }
+    for (name, t) in &s.per_task {
+        let _ = writeln!(
+            m,
+            "| {name} | {} / {} | {:.1}% |",
+            t.success,
+            t.attempts,
+            100.0 * t.success as f64 / t.attempts.max(1) as f64
+        );
     }
     let _ = writeln!(
         m,
         "\nScene hash `{}`, seed {}, playtable {}.",
-        report["scene_hash"].as_str().unwrap_or("?"),
-        report["seed"],
-        report["playtable_version"].as_str().unwrap_or("?")
+        report.scene_hash, report.seed, report.playtable_version
     );
     m
 }

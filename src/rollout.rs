@@ -31,11 +31,11 @@ pub fn run(
 ) -> Result<()> {
     for (step, a) in actions.iter().enumerate() {
         if let Some(rec) = recorder.as_deref_mut() {
-            let images = env.camera_images()?;
+            let images = env.images()?;
             rec.observation(step as u64, &env.world, &images)?;
             rec.action(step as u64, a)?;
         }
-        env.world.step(a);
+        env.step(a);
         let robot_obs = env.world.robot_obs();
         let scene_obs = env.world.scene_obs();
         serde_json::to_writer(
@@ -49,7 +49,7 @@ pub fn run(
         out.write_all(b"\n")?;
     }
     if let Some(rec) = recorder {
-        let images = env.camera_images()?;
+        let images = env.images()?;
         rec.observation(actions.len() as u64, &env.world, &images)?;
     }
     Ok(())

@@ -14,9 +14,9 @@
 //! ```
 
 use playtable_policy::Policy;
-use playtable_sim::{chains, Scene, TaskTable};
+use playtable_sim::Scene;
 
-use crate::eval::{evaluate_with, score, ChainResult, Scores};
+use crate::eval::{ChainResult, EvalError, Evaluator, RenderMode, Scores};
 use crate::gates::{check_all, Gate};
 
 /// A small evaluation to run from a test.
@@ -26,6 +26,7 @@ pub struct Evaluation {
     chains: usize,
     seed: u64,
     jobs: usize,
+    render: RenderMode,
 }
 
 /// What an [`Evaluation`] gives back.
@@ -43,20 +44,21 @@ pub enum TestingError {
     /// The scene did not load.
     #[error(transparent)]
     Sim(#[from] playtable_sim::SimError),
-    /// A chain failed to run.
+    /// The evaluation failed.
     #[error(transparent)]
-    Env(#[from] crate::env::EnvError),
+    Eval(#[from] EvalError),
 }
 
 impl Evaluation {
     /// The first 10 chains of the default list (seed 0) on `scene` (a bundled name or a
-    /// path), on one thread.
+    /// path), on one thread, with cameras when the policy needs images.
     pub fn new(scene: &str) -> Evaluation {
         Evaluation {
             scene: scene.to_string(),
             chains: 10,
             seed: 0,
             jobs: 1,
+            render: RenderMode::Auto,
         }
     }
 
@@ -78,16 +80,29 @@ impl Evaluation {
         self
     }
 
+    /// When to render the cameras.
+    pub fn render(mut self, mode: RenderMode) -> Evaluation {
+        self.render = mode;
+        self
+    }
+
     /// Runs the protocol with one policy per chain from `make(chain index)`.
     pub fn run<F>(&self, make: F) -> Result<Report, TestingError>
     where
         F: Fn(usize) -> Box<dyn Policy> + Sync,
     {
         let scene = Scene::load(&self.scene)?;
-        let list = chains::generate(&TaskTable::bundled(), self.chains, self.seed);
-        let results = evaluate_with(&scene, &list, self.jobs, make)?;
-        let scores = score(&results);
-        Ok(Report { results, scores })
+        let outcome = Evaluator::new(scene, &self.scene)
+            .policy("test", |i| Ok(make(i)))
+            .chains(self.chains)
+            .seed(self.seed)
+            .jobs(self.jobs)
+            .render(self.render)
+            .run()?;
+        Ok(Report {
+            scores: outcome.report.scores,
+            results: outcome.chains,
+        })
     }
 }
 

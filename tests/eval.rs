@@ -274,14 +274,15 @@ fn a_block_at_rest_on_the_shelf_counts_as_placed() {
         r#"[[{"led": 1, "lightbulb": 0, "slider": "left", "drawer": "open", "red_block": "slider_right",
               "blue_block": "slider_left", "pink_block": "table", "grasped": 0},
              ["turn_off_led", "lift_red_block_slider", "place_in_slider", "move_slider_right", "push_into_drawer"]]]"#,
-        &table,
+        table,
     )
     .unwrap();
     let scene = Scene::load("D").unwrap();
+    let mut env = playtable::env::Env::new(&scene, false).unwrap();
     let mut expert = playtable::policy::Scripted::new();
     let r = playtable::eval::run_chain(
-        &scene,
-        &table,
+        &mut env,
+        table,
         0,
         &list[0],
         &mut expert,

@@ -328,7 +328,7 @@ fn an_unfinished_recording_never_passes_for_a_complete_one() {
     let meta = RecordingMeta {
         scene: "D".into(),
         scene_name: "D".into(),
-        scene_hash: playtable::run::scene_hash(&scene).unwrap(),
+        scene_hash: scene.content_hash().unwrap(),
         seed: 0,
         start: Start::Random { seed: 0 },
         chain: None,

@@ -95,7 +95,7 @@ impl Release {
 
 /// The scripted expert.
 pub struct Scripted {
-    table: TaskTable,
+    table: &'static TaskTable,
     plan: Vec<Waypoint>,
     index: usize,
     step_in_waypoint: u32,

@@ -9,7 +9,7 @@ use numpy::{PyArray1, PyArrayMethods};
 use playtable::env::{CameraImage, Env};
 use playtable::policy::{CameraObs, Observation, Policy, PolicyError};
 use playtable::sim::chains::SymState;
-use playtable::sim::{Action, Scene, Snapshot, TaskTable};
+use playtable::sim::{Action, Scene, Snapshot, TaskTable, Verdict};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyType};
@@ -83,7 +83,7 @@ fn parse_action(obj: &Bound<'_, PyAny>) -> PyResult<Action> {
 #[pyclass(unsendable, module = "playtable._playtable")]
 struct World {
     env: Env,
-    table: TaskTable,
+    table: &'static TaskTable,
     start: Option<Snapshot>,
 }
 
@@ -131,7 +131,7 @@ impl World {
     /// joint_abs) for one control step.
     fn step(&mut self, kind: &str, action: Vec<f64>) -> PyResult<()> {
         let a = Action::from_parts(kind, &action).map_err(value_error)?;
-        self.env.world.step(&a);
+        self.env.step(&a);
         Ok(())
     }
 
@@ -147,7 +147,7 @@ impl World {
 
     /// `{"rgb_obs": {...}, "depth_obs": {...}}` for every camera; empty without a renderer.
     fn images<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let images: Vec<CameraImage> = self.env.camera_images().map_err(runtime_error)?;
+        let images: Vec<CameraImage> = self.env.images().map_err(runtime_error)?;
         let views: Vec<CameraObs<'_>> = images.iter().map(|im| im.view()).collect();
         let d = PyDict::new(py);
         add_images(py, &d, &views)?;
@@ -172,7 +172,7 @@ impl World {
         self.table
             .tasks
             .iter()
-            .filter(|t| t.check.evaluate(start, &now).is_ok())
+            .filter(|t| matches!(t.check.evaluate(start, &now), Ok(Verdict::Done)))
             .map(|t| t.name.clone())
             .collect()
     }
@@ -187,7 +187,11 @@ impl World {
             .start
             .as_ref()
             .ok_or_else(|| runtime_error("reset the world first"))?;
-        Ok(t.check.evaluate(start, &self.env.world.snapshot()).err())
+        match t.check.evaluate(start, &self.env.world.snapshot()) {
+            Ok(Verdict::Done) => Ok(None),
+            Ok(Verdict::NotDone(why)) => Ok(Some(why)),
+            Err(e) => Err(value_error(e)),
+        }
     }
 
     /// The contact snapshot (blocks, what they and the robot touch, joints, lights) as JSON.
@@ -215,6 +219,13 @@ struct Shared {
     cancel: AtomicBool,
     /// The first exception a policy raised, to raise again to the caller.
     error: Mutex<Option<PyErr>>,
+}
+
+/// The evaluation stops taking new chains once a policy failed or Ctrl-C came.
+impl playtable::eval::Observer for Shared {
+    fn cancelled(&self) -> bool {
+        self.cancel.load(Ordering::SeqCst)
+    }
 }
 
 impl PyPolicy {
@@ -318,7 +329,7 @@ fn evaluate<'py>(
     max_recordings: usize,
     policy_name: Option<String>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    use playtable::run::{EvalOptions, RecordMode, RenderMode};
+    use playtable::eval::{Evaluator, RecordMode};
     let record = match record {
         "none" => RecordMode::None,
         "failures" => RecordMode::Failures,
@@ -363,25 +374,9 @@ fn evaluate<'py>(
                 .unwrap_or(0)
         ))
     });
-    let opts = EvalOptions {
-        scene: scene_obj,
-        policy: name,
-        chains,
-        seed,
-        sequences,
-        jobs: jobs.max(1),
-        shard: None,
-        render: RenderMode::Auto,
-        out: out.clone(),
-        progress: false,
-        record: if temp { RecordMode::None } else { record },
-        max_recordings,
-        scene_spec: scene.to_string(),
-        vary: false,
-    };
     let shared = Arc::new(Shared::default());
     let target: Py<PyAny> = policy.clone().unbind();
-    let make = |_chain: usize| -> anyhow::Result<Box<dyn Policy>> {
+    let make = |_chain: usize| -> Result<Box<dyn Policy>, PolicyError> {
         Python::with_gil(|py| {
             let obj = target.bind(py);
             let p = if is_policy {
@@ -390,14 +385,31 @@ fn evaluate<'py>(
                 obj.call0().and_then(|o| make_policy(&o, &shared))
             };
             p.map(|p| Box::new(p) as Box<dyn Policy>)
-                .map_err(|e| anyhow::anyhow!("making the policy: {e}"))
+                .map_err(|e| PolicyError(e.to_string()))
         })
+    };
+    let mut evaluator = Evaluator::new(scene_obj, scene)
+        .policy(name, make)
+        .seed(seed)
+        .jobs(jobs.max(1))
+        .record(if temp { RecordMode::None } else { record }, max_recordings)
+        .out(&out)
+        .observer(&*shared);
+    evaluator = match &sequences {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| value_error(format!("{}: cannot read: {e}", p.display())))?;
+            let list = playtable::sim::chains::parse_sequences(&text, TaskTable::bundled())
+                .map_err(|e| value_error(format!("{}: {e}", p.display())))?;
+            evaluator.chain_list(list)
+        }
+        None => evaluator.chains(chains),
     };
     // The run goes on in another thread so that this one, the only one Python delivers
     // signals to, can watch for Ctrl-C.
     let mut interrupted: Option<PyErr> = None;
     let result = std::thread::scope(|s| {
-        let handle = s.spawn(|| playtable::run::eval_with(&opts, &make));
+        let handle = s.spawn(|| evaluator.run());
         while !handle.is_finished() {
             py.allow_threads(|| std::thread::sleep(std::time::Duration::from_millis(20)));
             if interrupted.is_none() {
@@ -433,8 +445,9 @@ fn evaluate<'py>(
         }
     };
     match result {
-        Ok(report) => {
+        Ok(outcome) => {
             cleanup();
+            let report = serde_json::to_value(&outcome.report).map_err(runtime_error)?;
             let v = from_json(py, &report)?;
             if !temp {
                 v.set_item("out", out.display().to_string())?;
@@ -488,12 +501,12 @@ fn explain<'py>(
     let mut world = playtable::sim::World::new(&scene).map_err(runtime_error)?;
     let v = playtable::eval::explain(
         &mut world,
-        &TaskTable::bundled(),
+        TaskTable::bundled(),
         (&start_robot_obs, &start_scene_obs),
         (&end_robot_obs, &end_scene_obs),
     )
     .map_err(value_error)?;
-    from_json(py, &v)
+    from_json(py, &serde_json::to_value(&v).map_err(runtime_error)?)
 }
 
 #[pymodule]

@@ -412,16 +412,6 @@ pub fn generate(table: &TaskTable, n: usize, seed: u64) -> Vec<Chain> {
     chains
 }
 
-/// Block positions of the symbolic places at reset (spec 6.5), from the scene.
-fn fnv1a(text: &str) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
-}
-
 /// The reset vectors of a symbolic state (spec 6.5): CALVIN's eval robot vector, parts at their
 /// ends, lights as stated, blocks at the scene's eval positions with a seeded yaw in
 /// [π/2 − π/8, π/2 + π/8]. The yaw comes from playtable's generator seeded by the state, not
@@ -458,7 +448,7 @@ pub fn reset_vectors(world: &World, state: &SymState) -> Result<([f32; 15], Vec<
     };
     s[4] = state.lightbulb as f32;
     s[5] = state.led as f32;
-    let mut rng = ChaCha8Rng::seed_from_u64(fnv1a(&state.to_string()));
+    let mut rng = ChaCha8Rng::seed_from_u64(crate::hash::fnv1a(state.to_string().as_bytes()));
     let mut slots = [e.table[0], e.table[1]];
     slots.shuffle(&mut rng);
     let b = state.blocks();

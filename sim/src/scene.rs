@@ -1179,4 +1179,21 @@ impl Scene {
             }),
         }
     }
+
+    /// FNV-1a of the scene's content, hex: its fields and every robot, desk and block asset
+    /// it names. Recordings, resumed runs and merged shards compare it.
+    pub fn content_hash(&self) -> Result<String> {
+        let mut h = crate::hash::Fnv1a::default();
+        let fields = serde_json::to_vec(self).map_err(|e| SimError::SceneFormat {
+            path: self.path(),
+            message: format!("cannot serialize the scene: {e}"),
+        })?;
+        h.part(&fields);
+        let mut names = vec![&self.robot.urdf, &self.desk.urdf];
+        names.extend(self.blocks.iter().map(|b| &b.urdf));
+        for n in names {
+            h.part(self.read_asset(n)?.1.as_bytes());
+        }
+        Ok(h.hex())
+    }
 }

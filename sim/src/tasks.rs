@@ -129,9 +129,12 @@ pub struct TaskTable {
 pub const BUNDLED_TASKS: &str = include_str!("../../scenes/tasks.toml");
 
 impl TaskTable {
-    /// The bundled table.
-    pub fn bundled() -> TaskTable {
-        TaskTable::parse(BUNDLED_TASKS).expect("the bundled task table parses (tested)")
+    /// The bundled table, parsed once per process.
+    pub fn bundled() -> &'static TaskTable {
+        static TABLE: std::sync::OnceLock<TaskTable> = std::sync::OnceLock::new();
+        TABLE.get_or_init(|| {
+            TaskTable::parse(BUNDLED_TASKS).expect("the bundled task table parses (tested)")
+        })
     }
 
     /// Parses a table.
@@ -153,7 +156,32 @@ impl TaskTable {
     }
 }
 
+/// A task's verdict between two states.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Verdict {
+    /// The task counts as done.
+    Done,
+    /// It does not: the first condition of the check that failed, e.g. `dz 0.021 < 0.05`.
+    NotDone(String),
+}
+
+impl Verdict {
+    /// Whether the task counts as done.
+    pub fn is_done(&self) -> bool {
+        matches!(self, Verdict::Done)
+    }
+}
+
+/// A task that cannot be judged in a scene: a configuration error, not "not done".
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TaskError {
+    /// The check names a block the scene does not have.
+    #[error("the task names block `{0}`, which this scene does not have")]
+    UnknownBlock(String),
+}
+
 fn block<'a>(s: &'a Snapshot, name: &str) -> Result<(usize, &'a BlockSnapshot), String> {
+    // `Check::evaluate` made sure the block exists.
     s.blocks
         .iter()
         .enumerate()
@@ -211,8 +239,32 @@ fn ensure(ok: bool, reason: impl FnOnce() -> String) -> Result<(), String> {
 }
 
 impl Check {
-    /// `Ok` when the task counts as done between `start` and `end`, else why not.
-    pub fn evaluate(&self, start: &Snapshot, end: &Snapshot) -> Result<(), String> {
+    /// Whether the task counts as done between `start` and `end` and, when not, why not; an
+    /// error when the check cannot be judged in this scene.
+    pub fn evaluate(&self, start: &Snapshot, end: &Snapshot) -> Result<Verdict, TaskError> {
+        if let Some(name) = self.block() {
+            let has = |s: &Snapshot| s.blocks.iter().any(|b| b.name == name);
+            if !has(start) || !has(end) {
+                return Err(TaskError::UnknownBlock(name.to_string()));
+            }
+        }
+        Ok(match self.judge(start, end) {
+            Ok(()) => Verdict::Done,
+            Err(why) => Verdict::NotDone(why),
+        })
+    }
+
+    /// The block the check is about, for the checks about one block.
+    pub fn block(&self) -> Option<&str> {
+        match self {
+            Check::Rotate { block, .. } | Check::Push { block, .. } | Check::Lift { block, .. } => {
+                Some(block)
+            }
+            _ => None,
+        }
+    }
+
+    fn judge(&self, start: &Snapshot, end: &Snapshot) -> Result<(), String> {
         match self {
             Check::Rotate {
                 block: name,

@@ -2,7 +2,7 @@
 
 use std::collections::{BTreeSet, HashMap};
 
-use rapier3d::math::{Pose, Rotation, Vector};
+use rapier3d::math::{Pose, Vector};
 use rapier3d::prelude::*;
 use serde::Serialize;
 
@@ -621,21 +621,6 @@ impl World {
         out
     }
 
-    /// Which robot link touches what, for debugging contact verdicts.
-    pub fn robot_contact_pairs(&self) -> Vec<(String, ContactRef)> {
-        let mut out = Vec::new();
-        for (link, cols) in &self.robot_urdf.colliders {
-            for other in self.contacts_of(cols) {
-                if other.body != BodyRef::Robot {
-                    out.push((link.clone(), other));
-                }
-            }
-        }
-        out.sort();
-        out.dedup();
-        out
-    }
-
     /// The contact snapshot the task checks compare.
     pub fn snapshot(&self) -> Snapshot {
         let mut robot_cols = Vec::new();
@@ -990,7 +975,7 @@ impl World {
     /// A hash of every body pose and velocity, every joint coordinate and the controller and
     /// light state: equal hashes mean bit-identical states.
     pub fn state_hash(&self) -> u64 {
-        let mut h = Fnv::default();
+        let mut h = crate::hash::Fnv1a::default();
         for (_, b) in self.phys.bodies.iter() {
             let p = b.position();
             h.floats(&p.translation.to_array());
@@ -1007,12 +992,7 @@ impl World {
             self.lights.bulb as u8,
             self.lights.button_was_pressed as u8,
         ]);
-        h.0
-    }
-
-    /// The rotation of block `i`.
-    pub fn block_rotation(&self, i: usize) -> Rotation {
-        self.phys.bodies[self.blocks[i].body].position().rotation
+        h.finish()
     }
 }
 
@@ -1030,27 +1010,4 @@ fn check_vector(what: &'static str, v: &[f32], len: usize) -> Result<()> {
         });
     }
     Ok(())
-}
-
-/// FNV-1a, 64 bit: a hash that is the same on every run and machine.
-struct Fnv(u64);
-
-impl Default for Fnv {
-    fn default() -> Self {
-        Fnv(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Fnv {
-    fn bytes(&mut self, b: &[u8]) {
-        for x in b {
-            self.0 ^= *x as u64;
-            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-    fn floats(&mut self, v: &[f32]) {
-        for x in v {
-            self.bytes(&x.to_bits().to_le_bytes());
-        }
-    }
 }

@@ -19,12 +19,12 @@ fn there_are_192_initial_states() {
 #[test]
 fn the_default_list_is_valid_seeded_and_covers_every_task() {
     let table = TaskTable::bundled();
-    let a = chains::generate(&table, 1000, 0);
+    let a = chains::generate(table, 1000, 0);
     assert_eq!(a.len(), 1000);
-    assert_eq!(a, chains::generate(&table, 1000, 0), "same seed, same list");
+    assert_eq!(a, chains::generate(table, 1000, 0), "same seed, same list");
     assert_ne!(
         a,
-        chains::generate(&table, 1000, 1),
+        chains::generate(table, 1000, 1),
         "another seed, another list"
     );
     let states: BTreeSet<String> = a.iter().map(|c| c.state.to_string()).collect();
@@ -33,7 +33,7 @@ fn the_default_list_is_valid_seeded_and_covers_every_task() {
     for c in &a {
         let tasks: Vec<_> = c.tasks.iter().map(|t| table.get(t).unwrap()).collect();
         assert!(
-            chains::valid_chain(&table, &c.state, &tasks),
+            chains::valid_chain(table, &c.state, &tasks),
             "invalid chain {c:?}"
         );
         for t in &c.tasks {
@@ -47,7 +47,7 @@ fn the_default_list_is_valid_seeded_and_covers_every_task() {
         .collect();
     assert_eq!(unique.len(), 1000, "no duplicate chains");
     // A short list is the head of the default one.
-    assert_eq!(chains::generate(&table, 50, 0), a[..50].to_vec());
+    assert_eq!(chains::generate(table, 50, 0), a[..50].to_vec());
 }
 
 #[test]
@@ -98,7 +98,7 @@ fn preconditions_and_effects() {
     .iter()
     .map(|n| t(n))
     .collect();
-    assert!(!chains::valid_chain(&table, &s, &bad));
+    assert!(!chains::valid_chain(table, &s, &bad));
 }
 
 #[test]
@@ -147,12 +147,12 @@ fn reads_calvins_published_format() {
     let text = r#"[[{"led": 1, "lightbulb": 1, "slider": "left", "drawer": "open", "red_block": "slider_left",
         "blue_block": "table", "pink_block": "slider_right", "grasped": 0}, ["rotate_blue_block_right",
         "move_slider_right", "lift_red_block_slider", "place_in_slider", "turn_off_lightbulb"]]]"#;
-    let c = chains::parse_sequences(text, &table).unwrap();
+    let c = chains::parse_sequences(text, table).unwrap();
     assert_eq!(c.len(), 1);
     assert_eq!(c[0].tasks[2], "lift_red_block_slider");
     assert_eq!(c[0].state.slider, Slider::Left);
     let e = chains::parse_sequences(r#"[[{"led": 1, "lightbulb": 1, "slider": "left", "drawer": "open", "red_block": "slider_left",
-        "blue_block": "table", "pink_block": "slider_right", "grasped": 0}, ["fly"]]]"#, &table).unwrap_err();
+        "blue_block": "table", "pink_block": "slider_right", "grasped": 0}, ["fly"]]]"#, table).unwrap_err();
     assert!(e.contains("chain 0: unknown task `fly`"), "{e}");
-    assert!(chains::parse_sequences("{}", &table).is_err());
+    assert!(chains::parse_sequences("{}", table).is_err());
 }

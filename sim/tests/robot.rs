@@ -1,5 +1,8 @@
 //! The robot against CALVIN's numbers: neutral FK, relative actions, the IK's rest pose.
 
+// Tests report measured numbers.
+#![allow(clippy::print_stdout, clippy::print_stderr)]
+
 use playtable_sim::chains::EVAL_ROBOT_OBS;
 use playtable_sim::{Action, Scene, World};
 

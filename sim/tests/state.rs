@@ -1,5 +1,8 @@
 //! Resets, determinism and contact snapshots.
 
+// Tests report measured numbers.
+#![allow(clippy::print_stdout, clippy::print_stderr)]
+
 use playtable_sim::chains::{EVAL_ROBOT_OBS, FIRST_EVAL_SCENE_OBS};
 use playtable_sim::{Action, BodyRef, Scene, World};
 use std::f32::consts::FRAC_PI_2;

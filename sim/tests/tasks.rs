@@ -2,7 +2,7 @@
 
 use playtable_sim::contacts::{BodyRef, ContactRef, ContactSet};
 use playtable_sim::math::quat_from_euler;
-use playtable_sim::{BlockSnapshot, Lights, Snapshot, TaskTable};
+use playtable_sim::{BlockSnapshot, Lights, Snapshot, TaskTable, Verdict};
 
 fn desk(link: &str) -> ContactRef {
     ContactRef {
@@ -49,11 +49,16 @@ fn base() -> Snapshot {
 }
 
 fn check(task: &str, start: &Snapshot, end: &Snapshot) -> Result<(), String> {
-    TaskTable::bundled()
+    match TaskTable::bundled()
         .get(task)
         .unwrap_or_else(|| panic!("task {task}"))
         .check
         .evaluate(start, end)
+        .expect("the snapshot has the task's block")
+    {
+        Verdict::Done => Ok(()),
+        Verdict::NotDone(why) => Err(why),
+    }
 }
 
 fn fails_with(task: &str, start: &Snapshot, end: &Snapshot, needle: &str) {

@@ -1,0 +1,62 @@
+//! `playtable doctor`: which adapter renders, and whether rendering works.
+
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+
+use super::start::load_env;
+
+/// The options of `playtable doctor`.
+#[derive(clap::Args)]
+pub struct DoctorCommand {
+    /// Bundled scene name or path to render as the check.
+    #[arg(long, default_value = "D")]
+    scene: String,
+}
+
+impl DoctorCommand {
+    pub fn run(self) -> Result<()> {
+        doctor(&self.scene)
+    }
+}
+
+fn doctor(spec: &str) -> Result<()> {
+    println!("playtable {}", env!("CARGO_PKG_VERSION"));
+    match std::env::var("WGPU_BACKEND") {
+        Ok(b) => println!("WGPU_BACKEND={b} (forced)"),
+        Err(_) => println!("WGPU_BACKEND not set: wgpu picks the best adapter"),
+    }
+    let mut env = load_env(spec, true)?;
+    let id = env
+        .renderer()
+        .map(|r| r.identity().clone())
+        .context("no renderer")?;
+    println!("adapter:  {}", id.name);
+    println!("backend:  {}", id.backend);
+    println!("driver:   {} {}", id.driver, id.driver_info);
+    println!("type:     {}", id.device_type);
+    let start = Instant::now();
+    let images = env.render().context("rendering the scene's cameras")?;
+    let first = start.elapsed();
+    let start = Instant::now();
+    let n = 20;
+    for _ in 0..n {
+        env.render()?;
+    }
+    let per = start.elapsed().as_secs_f64() * 1e3 / n as f64;
+    for im in &images {
+        let f = &im.frame;
+        let drawn = f.depth.iter().filter(|d| **d < im.spec.far).count();
+        anyhow::ensure!(drawn > 0, "camera `{}` rendered nothing", im.name);
+        println!(
+            "camera {:<8} {}x{} ok ({} of {} pixels hit geometry)",
+            im.name,
+            f.width,
+            f.height,
+            drawn,
+            f.depth.len()
+        );
+    }
+    println!("rendering works: first frame {:.1} ms, then {per:.2} ms per frame (all cameras, colour + depth read back)", first.as_secs_f64() * 1e3);
+    Ok(())
+}

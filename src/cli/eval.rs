@@ -1,0 +1,318 @@
+//! `playtable eval` and `playtable eval merge`: CALVIN's protocol, gates and CI reports.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use playtable::eval::{
+    ChainResult, Evaluator, Observer, Progress, RecordMode, RenderMode, RunReport,
+};
+use playtable::files;
+use playtable::sim::{chains, TaskTable};
+
+use super::start::load_scene;
+use super::Exit;
+
+/// The options of `playtable eval`.
+#[derive(clap::Args)]
+pub struct EvalCommand {
+    #[command(subcommand)]
+    merge: Option<EvalSubcommand>,
+    #[command(flatten)]
+    args: Box<EvalArgs>,
+}
+
+#[derive(clap::Subcommand)]
+enum EvalSubcommand {
+    /// Combine the outputs of `--shard I/N` runs into one report.
+    Merge {
+        /// The shard output folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where the merged chains.jsonl and results.json go.
+        #[arg(long)]
+        out: PathBuf,
+        #[command(flatten)]
+        report: ReportArgs,
+    },
+}
+
+/// When to render, as the command line spells it.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum RenderArg {
+    /// When the policy needs images.
+    Auto,
+    /// Every step.
+    Always,
+    /// Never.
+    Never,
+}
+
+/// What to record, as the command line spells it.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum RecordArg {
+    /// Nothing.
+    None,
+    /// The failed chains (the first --max-recordings by index), re-run with cameras.
+    Failures,
+    /// Every chain.
+    All,
+}
+
+/// The options of an evaluation run.
+#[derive(clap::Args)]
+struct EvalArgs {
+    /// Bundled scene name or path.
+    #[arg(long, default_value = "D")]
+    scene: String,
+    /// Built-in policy: scripted, noop, random.
+    #[arg(long, default_value = "scripted")]
+    policy: String,
+    /// Number of chains.
+    #[arg(long, default_value_t = 1000)]
+    chains: usize,
+    /// Seed of the chain list (and of seeded policies).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// A chain list in CALVIN's published format instead of a generated one.
+    #[arg(long)]
+    sequences: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Run only shard I of N: chains whose index % N == I. Either number may be `env:VAR`,
+    /// read from the environment (env:JOB_COMPLETION_INDEX/4 on a Kubernetes Indexed Job,
+    /// env:SLURM_ARRAY_TASK_ID/env:SLURM_ARRAY_TASK_COUNT on a Slurm array).
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<(usize, usize)>,
+    /// Render the cameras: when the policy needs images, always, or never.
+    #[arg(long, value_enum, default_value = "auto")]
+    render: RenderArg,
+    /// Output folder: chains.jsonl, results.json, run.json, recordings/.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Record chains to DIR/recordings/chain_NNNN.mcap: none, the failed ones, or all.
+    #[arg(long, value_enum, default_value = "failures")]
+    record: RecordArg,
+    /// With `--record failures`, record at most this many (the first failed chains by index).
+    #[arg(long, default_value_t = 10)]
+    max_recordings: usize,
+    /// Apply the scene's seeded [variation] (looks, block sizes, distractors) to each chain,
+    /// drawn from (seed, chain index).
+    #[arg(long)]
+    vary: bool,
+    #[command(flatten)]
+    report: ReportArgs,
+}
+
+/// Gates and CI reports, for `eval` and `eval merge`.
+#[derive(clap::Args)]
+struct ReportArgs {
+    /// Fail (exit 4) unless METRIC reaches VALUE: avg_len=3.5, success@K=0.8 (K = 1..5),
+    /// task:NAME=0.9. Repeatable.
+    #[arg(long = "fail-under", value_name = "METRIC=VALUE")]
+    fail_under: Vec<playtable::gates::Gate>,
+    /// A stored results.json to compare the average length with.
+    #[arg(long)]
+    baseline: Option<PathBuf>,
+    /// With --baseline: fail (exit 4) when the average length drops by more than this.
+    #[arg(long, requires = "baseline", default_value_t = 0.0)]
+    max_drop: f64,
+    /// Write a JUnit XML report: one test case per chain.
+    #[arg(long)]
+    junit: Option<PathBuf>,
+    /// Write a Markdown summary (success@1..5, per task, gates) for a CI job page.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+}
+
+impl EvalCommand {
+    pub fn run(self) -> Result<()> {
+        match self.merge {
+            Some(EvalSubcommand::Merge { dirs, out, report }) => {
+                let merged = playtable::eval::merge(&dirs, &out)?;
+                print_table(&merged.report);
+                finish_report(&merged.report, &merged.chains, &out, &report)
+            }
+            None => self.args.run(),
+        }
+    }
+}
+
+impl EvalArgs {
+    fn run(self) -> Result<()> {
+        let out = self.out.clone().context("--out DIR is required")?;
+        let scene = load_scene(&self.scene)?;
+        let jobs = self.jobs.unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        });
+        let mut evaluator = Evaluator::new(scene, &self.scene)
+            .built_in(&self.policy)
+            .seed(self.seed)
+            .jobs(jobs)
+            .shard(self.shard)
+            .render(match self.render {
+                RenderArg::Auto => RenderMode::Auto,
+                RenderArg::Always => RenderMode::Always,
+                RenderArg::Never => RenderMode::Never,
+            })
+            .record(
+                match self.record {
+                    RecordArg::None => RecordMode::None,
+                    RecordArg::Failures => RecordMode::Failures,
+                    RecordArg::All => RecordMode::All,
+                },
+                self.max_recordings,
+            )
+            .vary(self.vary)
+            .out(&out);
+        evaluator = match &self.sequences {
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("{}: cannot read", p.display()))?;
+                let list = chains::parse_sequences(&text, TaskTable::bundled())
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+                evaluator.chain_list(list)
+            }
+            None => evaluator.chains(self.chains),
+        };
+        let bar = Bar::new(std::io::IsTerminal::is_terminal(&std::io::stderr()));
+        let outcome = evaluator.observer(&bar).run();
+        bar.0.finish_and_clear();
+        let outcome = outcome?;
+        print_table(&outcome.report);
+        finish_report(&outcome.report, &outcome.chains, &out, &self.report)
+    }
+}
+
+/// The progress bar on stderr (hidden when stderr is not a terminal); warnings print above it.
+struct Bar(ProgressBar);
+
+impl Bar {
+    fn new(visible: bool) -> Bar {
+        let bar = if visible {
+            ProgressBar::new(0)
+        } else {
+            ProgressBar::hidden()
+        };
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} chains  {msg}  [{elapsed_precise} < {eta_precise}]",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        Bar(bar)
+    }
+}
+
+impl Observer for Bar {
+    fn started(&self, p: &Progress) {
+        self.0.set_length(p.total as u64);
+        self.0.set_position(p.done as u64);
+    }
+
+    fn chain_finished(&self, _result: &ChainResult, p: &Progress) {
+        self.0.set_message(format!(
+            "avg len {:.3}  {:.0} steps/s",
+            p.avg_len, p.steps_per_second
+        ));
+        self.0.set_position(p.done as u64);
+    }
+
+    fn warning(&self, message: &str) {
+        self.0.suspend(|| eprintln!("warning: {message}"));
+    }
+}
+
+/// The table printed at the end of a run.
+fn print_table(report: &RunReport) {
+    let s = &report.scores;
+    println!(
+        "policy {} on scene {}: {} chains",
+        report.policy, report.scene, s.chains
+    );
+    for (k, rate) in s.success_rate.iter().enumerate() {
+        println!("  {} in a row: {:6.1}%", k + 1, rate * 100.0);
+    }
+    println!("  average length: {:.3}", s.avg_len);
+    println!("  per task (success / attempts):");
+    for (name, t) in &s.per_task {
+        println!(
+            "    {name:<26} {:>4} / {:<4} {:6.1}%",
+            t.success,
+            t.attempts,
+            100.0 * t.success as f64 / t.attempts.max(1) as f64
+        );
+    }
+    println!(
+        "  {} steps in {:.1} s ({:.0} steps/s)",
+        s.steps, report.wall_seconds, report.steps_per_second
+    );
+}
+
+/// Writes the JUnit and Markdown reports and checks the gates of a finished run.
+fn finish_report(
+    report: &RunReport,
+    chains: &[ChainResult],
+    out: &Path,
+    args: &ReportArgs,
+) -> Result<()> {
+    let baseline = match &args.baseline {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("{}: cannot read baseline", path.display()))?;
+            let v: serde_json::Value = serde_json::from_str(&text)
+                .with_context(|| format!("{}: not a results.json", path.display()))?;
+            let avg = v["avg_len"].as_f64().with_context(|| {
+                format!("{}: field `avg_len`: expected a number", path.display())
+            })?;
+            Some((avg, args.max_drop))
+        }
+        None => None,
+    };
+    let failures: Vec<String> =
+        playtable::gates::check_all(&report.scores, &args.fail_under, baseline)
+            .iter()
+            .map(|f| f.to_string())
+            .collect();
+    if let Some(path) = &args.junit {
+        let xml = playtable::reports::junit(report, chains, out);
+        files::write_atomically(path, |w| Ok(w.write_all(xml.as_bytes())?))?;
+    }
+    if let Some(path) = &args.summary {
+        let md = playtable::reports::summary(report, &failures);
+        files::write_atomically(path, |w| Ok(w.write_all(md.as_bytes())?))?;
+    }
+    if failures.is_empty() {
+        if !args.fail_under.is_empty() || baseline.is_some() {
+            println!("all gates passed");
+        }
+        return Ok(());
+    }
+    Err(Exit(4, failures.join("\n")).into())
+}
+
+/// One number of a shard spec: a literal or `env:VAR`.
+fn shard_number(s: &str, what: &str) -> Result<usize, String> {
+    let text = match s.strip_prefix("env:") {
+        Some(var) => std::env::var(var)
+            .map_err(|_| format!("shard {what}: environment variable {var} is not set"))?,
+        None => s.to_string(),
+    };
+    text.trim()
+        .parse()
+        .map_err(|_| format!("bad shard {what} `{text}`: expected a whole number"))
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (i, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("expected I/N, got `{s}`"))?;
+    let (i, n) = (shard_number(i, "index")?, shard_number(n, "count")?);
+    if n == 0 || i >= n {
+        return Err(format!("expected 0 <= I < N, got {i}/{n}"));
+    }
+    Ok((i, n))
+}

@@ -1,0 +1,153 @@
+//! One chain of CALVIN's long-horizon evaluation protocol (spec 6.2-6.3): reset from the
+//! symbolic state, then up to five subtasks of at most 360 steps each, the requested task
+//! checked after every step, stopping at the first failure, never resetting in between.
+
+use playtable_policy::{CameraObs, Observation, Policy};
+use playtable_sim::chains::{self, Chain, SymState};
+use playtable_sim::{Action, TaskTable, Verdict, World};
+use serde::{Deserialize, Serialize};
+
+use crate::env::{Env, EnvError};
+use crate::record::Recorder;
+
+/// Control steps per subtask (CALVIN's EP_LEN).
+pub const EP_LEN: u32 = 360;
+
+/// One chain's outcome: a line of `chains.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChainResult {
+    /// Index in the chain list.
+    pub index: usize,
+    /// Initial symbolic state.
+    pub state: SymState,
+    /// The five tasks.
+    pub tasks: Vec<String>,
+    /// Their instructions.
+    pub instructions: Vec<String>,
+    /// Subtasks completed in a row (0-5).
+    pub completed: usize,
+    /// Control steps used per attempted subtask (the failed one uses 360).
+    pub steps: Vec<u32>,
+    /// Why the failed subtask's check did not pass at its last step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
+}
+
+/// How a chain runs besides its policy: a recording, and actions forced from a recording
+/// (replay). The default runs the policy alone. Cameras are rendered when the [`Env`] has a
+/// renderer.
+#[derive(Default)]
+pub struct ChainOptions<'a> {
+    /// Writes the chain to a recording.
+    pub recorder: Option<&'a mut Recorder>,
+    /// Applied instead of the policy's actions for the first `forced.len()` control steps.
+    pub forced: &'a [Action],
+}
+
+/// Runs one chain in `env`, reset to the chain's start: a fresh world per chain, so that
+/// its result does not depend on what ran before it.
+pub fn run_chain(
+    env: &mut Env,
+    table: &TaskTable,
+    index: usize,
+    chain: &Chain,
+    policy: &mut dyn Policy,
+    opts: ChainOptions<'_>,
+) -> Result<ChainResult, EnvError> {
+    let ChainOptions {
+        mut recorder,
+        forced,
+    } = opts;
+    let (robot_obs, scene_obs) = chain_start(&env.world, chain)?;
+    env.reset(&robot_obs, &scene_obs)?;
+    let mut result = ChainResult {
+        index,
+        state: chain.state,
+        tasks: chain.tasks.clone(),
+        instructions: Vec::new(),
+        completed: 0,
+        steps: Vec::new(),
+        failure: None,
+    };
+    // Control steps since the reset, over all subtasks: the recording's clock.
+    let mut t: u64 = 0;
+    let mut images = env.images()?;
+    for (subtask, name) in chain.tasks.iter().enumerate() {
+        let Some(task) = table.get(name) else { break };
+        result.instructions.push(task.instruction.clone());
+        policy.reset();
+        if let Some(rec) = recorder.as_deref_mut() {
+            rec.subtask(t, subtask, name, &task.instruction)?;
+        }
+        let start = env.world.snapshot();
+        let mut done = false;
+        let mut used = 0;
+        let mut last_reason = String::new();
+        for step in 1..=EP_LEN {
+            if let Some(rec) = recorder.as_deref_mut() {
+                rec.observation(t, &env.world, &images)?;
+            }
+            let action = match forced.get(t as usize) {
+                Some(a) => *a,
+                None => {
+                    let r = env.world.robot_obs();
+                    let s = env.world.scene_obs();
+                    let views: Vec<CameraObs<'_>> = images.iter().map(|im| im.view()).collect();
+                    let obs = Observation {
+                        robot_obs: &r,
+                        scene_obs: &s,
+                        cameras: &views,
+                        world: &env.world,
+                    };
+                    policy
+                        .try_step(&obs, &task.instruction)
+                        .map_err(|e| EnvError::Policy {
+                            subtask: subtask + 1,
+                            task: name.clone(),
+                            step: step - 1,
+                            message: e.0,
+                        })?
+                }
+            };
+            if let Some(rec) = recorder.as_deref_mut() {
+                rec.action(t, &action)?;
+            }
+            env.step(&action);
+            t += 1;
+            used = step;
+            images = env.images()?;
+            match task.check.evaluate(&start, &env.world.snapshot())? {
+                Verdict::Done => {
+                    done = true;
+                    break;
+                }
+                Verdict::NotDone(why) => last_reason = why,
+            }
+        }
+        result.steps.push(used);
+        if let Some(rec) = recorder.as_deref_mut() {
+            let reason = (!done).then_some(last_reason.as_str());
+            rec.subtask_ended(t, subtask, name, reason)?;
+        }
+        if !done {
+            result.failure = Some(format!("{name}: {last_reason}"));
+            break;
+        }
+        result.completed += 1;
+    }
+    if let Some(rec) = recorder {
+        rec.observation(t, &env.world, &images)?;
+        rec.outcome(&result)?;
+    }
+    Ok(result)
+}
+
+/// The reset vectors of a chain's initial symbolic state (spec 6.5).
+pub fn chain_start(world: &World, chain: &Chain) -> Result<([f32; 15], Vec<f32>), EnvError> {
+    chains::reset_vectors(world, &chain.state).map_err(|m| {
+        EnvError::Sim(playtable_sim::SimError::InvalidState {
+            what: "chain state",
+            message: m,
+        })
+    })
+}
