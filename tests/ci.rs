@@ -1,25 +1,8 @@
 //! CI use: gates and their exit status, JUnit and Markdown reports, shards from the
 //! environment as Kubernetes and Slurm set it.
 
-use std::path::Path;
-use std::process::{Command, Output};
-
-fn playtable(args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_playtable"));
-    c.args(args);
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().expect("run playtable")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-}
+mod common;
+use common::{json, playtable_env, stderr};
 
 #[test]
 fn gates_pass_or_fail_with_a_distinct_status_and_say_by_how_much() {
@@ -32,7 +15,7 @@ fn gates_pass_or_fail_with_a_distinct_status_and_say_by_how_much() {
     let run = |extra: &[&str]| {
         let mut args = base.to_vec();
         args.extend_from_slice(extra);
-        playtable(&args, &[])
+        playtable_env(&args, &[])
     };
     let p = run(&["--fail-under", "avg_len=0", "--fail-under", "success@1=0"]);
     assert!(p.status.success(), "{}", stderr(&p));
@@ -102,7 +85,7 @@ fn junit_and_summary_match_the_results() {
     let out = dir.path().join("run");
     let junit = dir.path().join("junit.xml");
     let summary = dir.path().join("summary.md");
-    let o = playtable(
+    let o = playtable_env(
         &[
             "eval",
             "--policy",
@@ -240,7 +223,7 @@ fn shards_from_kubernetes_and_slurm_environments_merge_into_the_whole_run() {
         if let Some(s) = shard {
             args.extend(["--shard", s]);
         }
-        let r = playtable(&args, env);
+        let r = playtable_env(&args, env);
         assert!(r.status.success(), "{out}: {}", stderr(&r));
     };
     eval("whole", None, &[]);
@@ -275,7 +258,7 @@ fn shards_from_kubernetes_and_slurm_environments_merge_into_the_whole_run() {
             p(&format!("{kind}1")),
             p(&format!("{kind}2")),
         );
-        let o = playtable(&["eval", "merge", &a, &b, &c, "--out", &p(&merged)], &[]);
+        let o = playtable_env(&["eval", "merge", &a, &b, &c, "--out", &p(&merged)], &[]);
         assert!(o.status.success(), "{}", stderr(&o));
         assert_eq!(
             read(&merged, "chains.jsonl"),
@@ -285,7 +268,7 @@ fn shards_from_kubernetes_and_slurm_environments_merge_into_the_whole_run() {
         assert_eq!(untimed(&merged), untimed("whole"), "{kind}");
     }
     // An unset variable is a clear error, not shard 0.
-    let o = playtable(
+    let o = playtable_env(
         &[
             "eval",
             "--policy",

@@ -1,18 +1,10 @@
 //! The command line, end to end: `info`, `rollout` and every bad-input path of `rollout`.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn playtable(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_playtable"))
-        .args(args)
-        .output()
-        .expect("run playtable")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod common;
+use common::{playtable, stderr};
 
 fn write(dir: &Path, name: &str, text: &str) -> String {
     let p = dir.join(name);

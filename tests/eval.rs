@@ -1,13 +1,7 @@
 //! The evaluation protocol end to end, on short chain lists.
 
-use std::process::Command;
-
-fn playtable(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_playtable"))
-        .args(args)
-        .output()
-        .expect("run playtable")
-}
+mod common;
+use common::playtable;
 
 fn results(dir: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap()

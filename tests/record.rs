@@ -3,28 +3,13 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
 use foxglove::schemas::{CameraCalibration, FrameTransforms, RawImage};
 use foxglove::Decode;
 
-fn playtable(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_playtable"))
-        .args(args)
-        .output()
-        .expect("run playtable")
-}
-
-fn ok(o: &Output) -> String {
-    assert!(
-        o.status.success(),
-        "exit {:?}\nstdout: {}\nstderr: {}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
+mod common;
+use common::{ok, playtable};
 
 fn demo_actions() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/actions/demo.jsonl")

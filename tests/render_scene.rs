@@ -140,45 +140,137 @@ fn golden_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
 }
 
-/// Compares with committed images as wgpu's own image tests do: a real regression fails, a
-/// rasterizer's last-bit change does not. `PLAYTABLE_BLESS=1` rewrites the golden files.
+/// The largest mean difference of any 8x8 tile between two images of `channels` values per
+/// pixel: a missing or moved object changes its tiles a lot even when it covers under 1% of
+/// the image, while a rasterizer's last-bit change moves no tile far.
+fn worst_tile(width: u32, height: u32, channels: usize, diff: impl Fn(usize) -> f64) -> f64 {
+    let (w, h) = (width as usize, height as usize);
+    let mut worst = 0.0f64;
+    for ty in (0..h).step_by(8) {
+        for tx in (0..w).step_by(8) {
+            let (mut sum, mut n) = (0.0, 0usize);
+            for y in ty..(ty + 8).min(h) {
+                for x in tx..(tx + 8).min(w) {
+                    for c in 0..channels {
+                        sum += diff((y * w + x) * channels + c);
+                        n += 1;
+                    }
+                }
+            }
+            worst = worst.max(sum / n as f64);
+        }
+    }
+    worst
+}
+
+/// Colour against a golden image: mean channel difference, pixels far off, and the worst
+/// 8x8 tile (mean channel difference).
+fn compare_rgb(golden: &[u8], f: &playtable::render::Frame) -> Result<(), String> {
+    let diffs: Vec<u8> = golden
+        .iter()
+        .zip(&f.rgb)
+        .map(|(a, b)| a.abs_diff(*b))
+        .collect();
+    let mean = diffs.iter().map(|d| *d as f64).sum::<f64>() / diffs.len() as f64;
+    let far_off = diffs
+        .chunks(3)
+        .filter(|p| p.iter().any(|d| *d > 24))
+        .count() as f64
+        / (diffs.len() / 3) as f64;
+    let tile = worst_tile(f.width, f.height, 3, |i| diffs[i] as f64);
+    if mean < 1.5 && far_off < 0.01 && tile < 12.0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "mean channel difference {mean:.3}, {:.2}% of pixels off by > 24, worst 8x8 tile {tile:.1}",
+            far_off * 100.0
+        ))
+    }
+}
+
+/// Depth (millimetres, as `render` writes `NAME_depth.png`) against a golden: the mean and the
+/// worst 8x8 tile of absolute differences, in millimetres.
+fn compare_depth(golden_mm: &[u16], f: &playtable::render::Frame) -> Result<(), String> {
+    let mm: Vec<f64> = f
+        .depth
+        .iter()
+        .map(|d| (d * 1000.0).round() as f64)
+        .collect();
+    let diff = |i: usize| (mm[i] - golden_mm[i] as f64).abs();
+    let mean = (0..mm.len()).map(diff).sum::<f64>() / mm.len() as f64;
+    let tile = worst_tile(f.width, f.height, 1, diff);
+    if mean < 1.0 && tile < 10.0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "mean depth difference {mean:.2} mm, worst 8x8 tile {tile:.1} mm"
+        ))
+    }
+}
+
+fn golden_rgb(name: &str) -> (PathBuf, Option<image::RgbImage>) {
+    let path = golden_dir().join(format!("D_{name}_rgb.png"));
+    let img = image::open(&path).ok().map(|i| i.to_rgb8());
+    (path, img)
+}
+
+fn golden_depth(name: &str) -> (PathBuf, Option<Vec<u16>>) {
+    let path = golden_dir().join(format!("D_{name}_depth.png"));
+    let img = image::open(&path).ok().map(|i| i.to_luma16().into_raw());
+    (path, img)
+}
+
+/// Compares with committed colour and depth images as wgpu's own image tests do, with a
+/// per-tile check on top: a real regression (a missing block) fails, a rasterizer's last-bit
+/// change does not. `PLAYTABLE_BLESS=1` rewrites the golden files.
 #[test]
 fn scene_d_matches_the_golden_images() {
     let mut e = env(&FIRST_EVAL_SCENE_OBS);
     let images = e.render().unwrap();
     let bless = std::env::var("PLAYTABLE_BLESS").is_ok();
     for im in &images {
-        let path = golden_dir().join(format!("D_{}_rgb.png", im.name));
         let f = &im.frame;
+        let (rgb_path, rgb) = golden_rgb(&im.name);
+        let (depth_path, depth) = golden_depth(&im.name);
         if bless {
             image::RgbImage::from_raw(f.width, f.height, f.rgb.clone())
                 .unwrap()
-                .save(&path)
+                .save(&rgb_path)
                 .unwrap();
+            playtable::images::write_depth_png(&depth_path, f).unwrap();
             continue;
         }
-        let golden = image::open(&path)
-            .unwrap_or_else(|e| {
-                panic!(
-                    "{}: {e}; run with PLAYTABLE_BLESS=1 to create it",
-                    path.display()
-                )
-            })
-            .to_rgb8();
-        assert_eq!((golden.width(), golden.height()), (f.width, f.height));
-        let g = golden.as_raw();
-        let diffs: Vec<u8> = g.iter().zip(&f.rgb).map(|(a, b)| a.abs_diff(*b)).collect();
-        let mean = diffs.iter().map(|d| *d as f64).sum::<f64>() / diffs.len() as f64;
-        let far_off = diffs
-            .chunks(3)
-            .filter(|p| p.iter().any(|d| *d > 24))
-            .count() as f64
-            / (diffs.len() / 3) as f64;
-        assert!(
-            mean < 1.5 && far_off < 0.01,
-            "{}: mean channel difference {mean:.3}, {:.2}% of pixels off by > 24",
-            im.name,
-            far_off * 100.0
-        );
+        let missing = |p: &PathBuf| format!("{}: missing; run with PLAYTABLE_BLESS=1", p.display());
+        let rgb = rgb.unwrap_or_else(|| panic!("{}", missing(&rgb_path)));
+        assert_eq!((rgb.width(), rgb.height()), (f.width, f.height));
+        if let Err(e) = compare_rgb(rgb.as_raw(), f) {
+            panic!("{} colour: {e}", im.name);
+        }
+        let depth = depth.unwrap_or_else(|| panic!("{}", missing(&depth_path)));
+        if let Err(e) = compare_depth(&depth, f) {
+            panic!("{} depth: {e}", im.name);
+        }
     }
+}
+
+/// The golden comparison catches a block that is not where it was: the blue block (on the
+/// open desk top in this state) moved out of view fails both the colour and the depth check
+/// of the static camera.
+#[test]
+fn the_golden_check_fails_when_a_block_is_missing() {
+    let mut s = FIRST_EVAL_SCENE_OBS;
+    // The blue block far out of view, as if it were missing.
+    s[12..15].copy_from_slice(&[0.0, 3.0, 0.46]);
+    let mut e = env(&s);
+    let images = e.render().unwrap();
+    let im = image(&images, "static");
+    let (_, rgb) = golden_rgb("static");
+    let (_, depth) = golden_depth("static");
+    let colour = compare_rgb(rgb.expect("golden image").as_raw(), &im.frame);
+    assert!(
+        colour.is_err(),
+        "colour check passed without the blue block"
+    );
+    let depth = compare_depth(&depth.expect("golden depth"), &im.frame);
+    assert!(depth.is_err(), "depth check passed without the blue block");
 }

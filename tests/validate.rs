@@ -2,18 +2,13 @@
 //! give, and the bundled scenes valid.
 
 use std::path::Path;
-use std::process::{Command, Output};
+
+mod common;
+use common::playtable;
 
 const BASE: &str = include_str!("../scenes/calvin_D.toml");
 /// The example scene with a distractor and size and distractor variation.
 const SWAPPED: &str = include_str!("../scenes/swapped.toml");
-
-fn playtable(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_playtable"))
-        .args(args)
-        .output()
-        .expect("run playtable")
-}
 
 /// Writes the fixture `name` and validates it; returns (exit code, stderr).
 fn validate(dir: &Path, name: &str, text: &str) -> (Option<i32>, String) {
