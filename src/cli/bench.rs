@@ -146,13 +146,13 @@ impl BenchCommand {
         let world = &env.world;
         let t = Timings::new(times);
         let mean = t.mean();
-        println!(
+        outln!(
             "scene {}: {} control steps of {} physics substeps (+ IK + observation vectors)",
             world.scene.name,
             t.0.len(),
             world.scene.physics.substeps
         );
-        println!(
+        outln!(
             "  median {:.3} ms   p90 {:.3} ms   p99 {:.3} ms   mean {:.3} ms   ({:.0} steps/s on one core)",
             t.q(0.5),
             t.q(0.9),
@@ -166,18 +166,18 @@ impl BenchCommand {
                 .renderer()
                 .map(|r| r.identity().to_string())
                 .unwrap_or_default();
-            println!(
+            outln!(
                 "  render all cameras + read colour and depth back: median {:.3} ms   p90 {:.3} ms   p99 {:.3} ms",
                 r.q(0.5),
                 r.q(0.9),
                 r.q(0.99)
             );
-            println!("  renderer: {id}");
+            outln!("  renderer: {id}");
         }
         if let Some(line) = record_line {
-            println!("{line}");
+            outln!("{line}");
         }
-        println!("  (checksum {checksum:.3})");
+        outln!("  (checksum {checksum:.3})");
         Ok(())
     }
 }

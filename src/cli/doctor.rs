@@ -21,20 +21,20 @@ impl DoctorCommand {
 }
 
 fn doctor(spec: &str) -> Result<()> {
-    println!("playtable {}", env!("CARGO_PKG_VERSION"));
+    outln!("playtable {}", env!("CARGO_PKG_VERSION"));
     match std::env::var("WGPU_BACKEND") {
-        Ok(b) => println!("WGPU_BACKEND={b} (forced)"),
-        Err(_) => println!("WGPU_BACKEND not set: wgpu picks the best adapter"),
+        Ok(b) => outln!("WGPU_BACKEND={b} (forced)"),
+        Err(_) => outln!("WGPU_BACKEND not set: wgpu picks the best adapter"),
     }
     let mut env = load_env(spec, true)?;
     let id = env
         .renderer()
         .map(|r| r.identity().clone())
         .context("no renderer")?;
-    println!("adapter:  {}", id.name);
-    println!("backend:  {}", id.backend);
-    println!("driver:   {} {}", id.driver, id.driver_info);
-    println!("type:     {}", id.device_type);
+    outln!("adapter:  {}", id.name);
+    outln!("backend:  {}", id.backend);
+    outln!("driver:   {} {}", id.driver, id.driver_info);
+    outln!("type:     {}", id.device_type);
     let start = Instant::now();
     let images = env.render().context("rendering the scene's cameras")?;
     let first = start.elapsed();
@@ -48,7 +48,7 @@ fn doctor(spec: &str) -> Result<()> {
         let f = &im.frame;
         let drawn = f.depth.iter().filter(|d| **d < im.spec.far).count();
         anyhow::ensure!(drawn > 0, "camera `{}` rendered nothing", im.name);
-        println!(
+        outln!(
             "camera {:<8} {}x{} ok ({} of {} pixels hit geometry)",
             im.name,
             f.width,
@@ -57,6 +57,6 @@ fn doctor(spec: &str) -> Result<()> {
             f.depth.len()
         );
     }
-    println!("rendering works: first frame {:.1} ms, then {per:.2} ms per frame (all cameras, colour + depth read back)", first.as_secs_f64() * 1e3);
+    outln!("rendering works: first frame {:.1} ms, then {per:.2} ms per frame (all cameras, colour + depth read back)", first.as_secs_f64() * 1e3);
     Ok(())
 }

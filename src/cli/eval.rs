@@ -68,17 +68,18 @@ struct EvalArgs {
     /// Built-in policy: scripted, noop, random.
     #[arg(long, default_value = "scripted")]
     policy: String,
-    /// Number of chains.
-    #[arg(long, default_value_t = 1000)]
-    chains: usize,
+    /// Number of chains: the first N of the generated list (default 1000) or of the
+    /// `--sequences` file (default: all of it); at most 1000000.
+    #[arg(long, value_parser = parse_chains)]
+    chains: Option<usize>,
     /// Seed of the chain list (and of seeded policies).
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// A chain list in CALVIN's published format instead of a generated one.
     #[arg(long)]
     sequences: Option<PathBuf>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads, 1 to 1024 (default: all cores).
+    #[arg(long, value_parser = parse_jobs)]
     jobs: Option<usize>,
     /// Run only shard I of N: chains whose index % N == I. Either number may be `env:VAR`,
     /// read from the environment (env:JOB_COMPLETION_INDEX/4 on a Kubernetes Indexed Job,
@@ -131,8 +132,9 @@ impl EvalCommand {
         match self.merge {
             Some(EvalSubcommand::Merge { dirs, out, report }) => {
                 let merged = playtable::eval::merge(&dirs, &out)?;
-                print_table(&merged.report);
-                finish_report(&merged.report, &merged.chains, &out, &report)
+                let printed = print_table(&merged.report);
+                finish_report(&merged.report, &merged.chains, &out, &report)?;
+                printed
             }
             None => self.args.run(),
         }
@@ -172,18 +174,23 @@ impl EvalArgs {
             Some(p) => {
                 let text = std::fs::read_to_string(p)
                     .with_context(|| format!("{}: cannot read", p.display()))?;
-                let list = chains::parse_sequences(&text, TaskTable::bundled())
+                let mut list = chains::parse_sequences(&text, TaskTable::bundled())
                     .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+                if let Some(n) = self.chains {
+                    list.truncate(n);
+                }
                 evaluator.chain_list(list)
             }
-            None => evaluator.chains(self.chains),
+            None => evaluator.chains(self.chains.unwrap_or(1000)),
         };
         let bar = Bar::new(std::io::IsTerminal::is_terminal(&std::io::stderr()));
         let outcome = evaluator.observer(&bar).run();
         bar.0.finish_and_clear();
         let outcome = outcome?;
-        print_table(&outcome.report);
-        finish_report(&outcome.report, &outcome.chains, &out, &self.report)
+        // The reports and gates do not depend on the table reaching stdout.
+        let printed = print_table(&outcome.report);
+        finish_report(&outcome.report, &outcome.chains, &out, &self.report)?;
+        printed
     }
 }
 
@@ -227,29 +234,34 @@ impl Observer for Bar {
 }
 
 /// The table printed at the end of a run.
-fn print_table(report: &RunReport) {
+fn print_table(report: &RunReport) -> Result<()> {
     let s = &report.scores;
-    println!(
+    outln!(
         "policy {} on scene {}: {} chains",
-        report.policy, report.scene, s.chains
+        report.policy,
+        report.scene,
+        s.chains
     );
     for (k, rate) in s.success_rate.iter().enumerate() {
-        println!("  {} in a row: {:6.1}%", k + 1, rate * 100.0);
+        outln!("  {} in a row: {:6.1}%", k + 1, rate * 100.0);
     }
-    println!("  average length: {:.3}", s.avg_len);
-    println!("  per task (success / attempts):");
+    outln!("  average length: {:.3}", s.avg_len);
+    outln!("  per task (success / attempts):");
     for (name, t) in &s.per_task {
-        println!(
+        outln!(
             "    {name:<26} {:>4} / {:<4} {:6.1}%",
             t.success,
             t.attempts,
             100.0 * t.success as f64 / t.attempts.max(1) as f64
         );
     }
-    println!(
+    outln!(
         "  {} steps in {:.1} s ({:.0} steps/s)",
-        s.steps, report.wall_seconds, report.steps_per_second
+        s.steps,
+        report.wall_seconds,
+        report.steps_per_second
     );
+    Ok(())
 }
 
 /// Writes the JUnit and Markdown reports and checks the gates of a finished run.
@@ -287,11 +299,30 @@ fn finish_report(
     }
     if failures.is_empty() {
         if !args.fail_under.is_empty() || baseline.is_some() {
-            println!("all gates passed");
+            outln!("all gates passed");
         }
         return Ok(());
     }
     Err(Exit(4, failures.join("\n")).into())
+}
+
+/// `--chains`: a whole number from 1 to 1000000 (a million chains is days of simulation; the
+/// bound keeps a typo from allocating terabytes).
+fn parse_chains(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if (1..=1_000_000).contains(&n) => Ok(n),
+        _ => Err(format!(
+            "expected a whole number from 1 to 1000000, got `{s}`"
+        )),
+    }
+}
+
+/// `--jobs`: a whole number from 1 to 1024 (more threads than that only cost memory).
+fn parse_jobs(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if (1..=1024).contains(&n) => Ok(n),
+        _ => Err(format!("expected a whole number from 1 to 1024, got `{s}`")),
+    }
 }
 
 /// One number of a shard spec: a literal or `env:VAR`.

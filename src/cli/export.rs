@@ -42,7 +42,7 @@ fn export(file: &Path, gif: Option<&Path>, frames: Option<&Path>, every: usize) 
     let images = playtable::export::frames(&rec, every)?;
     if let Some(dir) = frames {
         playtable::export::write_frames(&images, dir)?;
-        println!("{}: {} frames", dir.display(), images.len());
+        outln!("{}: {} frames", dir.display(), images.len());
     }
     if let Some(path) = gif {
         let fps = rec
@@ -50,7 +50,7 @@ fn export(file: &Path, gif: Option<&Path>, frames: Option<&Path>, every: usize) 
             .map(|s| (1.0 / s.control_period() / every.max(1) as f64).round() as u32)
             .unwrap_or(30);
         playtable::export::write_gif(&images, path, fps)?;
-        println!("{}: {} frames", path.display(), images.len());
+        outln!("{}: {} frames", path.display(), images.len());
     }
     Ok(())
 }

@@ -54,46 +54,59 @@ fn info(spec: &str, as_json: bool) -> Result<()> {
         "physics": s.physics,
     });
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
-    println!("scene {} — {}", s.name, s.description);
-    println!("  source: {}", s.path().display());
-    println!("robot {} at {:?}", s.robot.urdf, s.robot.base_position);
+    outln!("scene {} — {}", s.name, s.description);
+    outln!("  source: {}", s.path().display());
+    outln!("robot {} at {:?}", s.robot.urdf, s.robot.base_position);
     for (i, j) in s.robot.control.arm_joints.iter().enumerate() {
-        println!(
+        outln!(
             "  {j}: [{:.4}, {:.4}] rad, neutral {:.4}",
-            s.robot.control.ik_lower[i], s.robot.control.ik_upper[i], s.robot.neutral_joints[i]
+            s.robot.control.ik_lower[i],
+            s.robot.control.ik_upper[i],
+            s.robot.neutral_joints[i]
         );
     }
-    println!("desk {}", s.desk.urdf);
+    outln!("desk {}", s.desk.urdf);
     for ((n, j), r) in names.iter().zip(joints).zip(ranges) {
-        println!("  {n:<7} {j}: [{:.3}, {:.3}] m", r[0], r[1]);
+        outln!("  {n:<7} {j}: [{:.3}, {:.3}] m", r[0], r[1]);
     }
-    println!("blocks (scene_obs order)");
+    outln!("blocks (scene_obs order)");
     for b in &s.blocks {
-        println!(
+        outln!(
             "  {:<5} {} mass {} kg, friction {}",
-            b.name, b.urdf, b.mass, b.friction
+            b.name,
+            b.urdf,
+            b.mass,
+            b.friction
         );
     }
-    println!("surfaces");
+    outln!("surfaces");
     for (n, b) in &s.surfaces {
-        println!(
+        outln!(
             "  {n:<13} x [{:.2}, {:.2}]  y [{:.2}, {:.2}]  z {:.2}",
-            b.min[0], b.max[0], b.min[1], b.max[1], b.min[2]
+            b.min[0],
+            b.max[0],
+            b.min[1],
+            b.max[1],
+            b.min[2]
         );
     }
-    println!("cameras");
+    outln!("cameras");
     for (n, c) in &s.cameras {
         let mount = c
             .link
             .as_ref()
             .map(|l| format!("on link {l}"))
             .unwrap_or_else(|| "fixed".into());
-        println!(
+        outln!(
             "  {n:<8} {}x{}, fov {}°, near {}, far {}, {mount}",
-            c.width, c.height, c.fov_deg, c.near, c.far
+            c.width,
+            c.height,
+            c.fov_deg,
+            c.near,
+            c.far
         );
     }
     Ok(())

@@ -56,28 +56,33 @@ fn inspect(file: &Path, as_json: bool) -> Result<()> {
         "channels": rec.channels,
     });
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
-    println!("{}", file.display());
-    println!(
+    outln!("{}", file.display());
+    outln!(
         "  scene {} ({}, hash {}), policy {}, seed {}, playtable {}",
-        m.scene_name, m.scene, m.scene_hash, m.policy, m.seed, m.playtable_version
+        m.scene_name,
+        m.scene,
+        m.scene_hash,
+        m.policy,
+        m.seed,
+        m.playtable_version
     );
     if let Some(r) = &m.renderer {
-        println!("  renderer {r}");
+        outln!("  renderer {r}");
     }
     if let Some(c) = &m.chain {
-        println!("  chain {} from {:?}", c.index, c.state);
+        outln!("  chain {} from {:?}", c.index, c.state);
     }
-    println!(
+    outln!(
         "  {} control steps, {:.2} s simulated ({:.1} Hz)",
         rec.actions.len(),
         rec.duration_ns as f64 * 1e-9,
         1.0 / period
     );
     for s in &subtasks {
-        println!(
+        outln!(
             "  subtask {} {}: {} in {} steps (from step {}) — \"{}\"{}",
             s["subtask"].as_u64().map(|i| i + 1).unwrap_or(0),
             s["task"].as_str().unwrap_or(""),
@@ -94,11 +99,13 @@ fn inspect(file: &Path, as_json: bool) -> Result<()> {
                 .unwrap_or_default()
         );
     }
-    println!("  channels:");
+    outln!("  channels:");
     for (topic, c) in &rec.channels {
-        println!(
+        outln!(
             "    {topic:<28} {:<26} {:>6} messages ({})",
-            c.schema, c.messages, c.encoding
+            c.schema,
+            c.messages,
+            c.encoding
         );
     }
     Ok(())

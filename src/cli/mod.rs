@@ -2,6 +2,17 @@
 //! struct with its own `run`. The command line owns stdout and stderr; the library never
 //! prints.
 
+/// `println!` that returns an error instead of panicking when stdout is closed or full
+/// (`playtable eval ... | head`, `> /dev/full`), so the command still writes its files, runs
+/// its gates and exits with a message.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)
+            .map_err(|e| anyhow::anyhow!("writing to standard output: {e}"))?
+    }};
+}
+
 mod bench;
 mod doctor;
 mod eval;

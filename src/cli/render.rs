@@ -30,6 +30,13 @@ impl RenderCommand {
         if let Some(f) = self.file.take() {
             self.state.scene = f;
         }
+        if let Some(n) = self.grid {
+            // Checked before anything is written.
+            anyhow::ensure!(
+                (1..=64).contains(&n),
+                "--grid {n}: expected 1 to 64 layouts"
+            );
+        }
         render(&self.state, &self.out, self.grid)
     }
 }
@@ -77,7 +84,7 @@ fn render(start: &StartArgs, out: &Path, grid: Option<usize>) -> Result<()> {
         Ok(serde_json::to_writer_pretty(w, &report)?)
     })?;
     for im in &images {
-        println!(
+        outln!(
             "{}: {}_rgb.png, {}_depth.npy, {}_depth.png",
             out.display(),
             im.name,
@@ -86,12 +93,8 @@ fn render(start: &StartArgs, out: &Path, grid: Option<usize>) -> Result<()> {
         );
     }
     images::write_rgb_png(&out.join("overview.png"), &overview)?;
-    println!("{}: overview.png (the whole desk and robot)", out.display());
+    outln!("{}: overview.png (the whole desk and robot)", out.display());
     if let Some(n) = grid {
-        anyhow::ensure!(
-            (1..=64).contains(&n),
-            "--grid {n}: expected 1 to 64 layouts"
-        );
         let sheet = playtable::preview::grid(&mut env, n, start.seed)?;
         let path = out.join("grid.png");
         files::write_atomically(&path, |w| {
@@ -99,13 +102,13 @@ fn render(start: &StartArgs, out: &Path, grid: Option<usize>) -> Result<()> {
             sheet.write_to(&mut buf, image::ImageFormat::Png)?;
             Ok(w.write_all(buf.get_ref())?)
         })?;
-        println!(
+        outln!(
             "{}: grid.png ({n} layouts, seeds {}..{})",
             out.display(),
             start.seed,
             start.seed + n as u64 - 1
         );
     }
-    println!("{}: cameras.json (renderer: {id})", out.display());
+    outln!("{}: cameras.json (renderer: {id})", out.display());
     Ok(())
 }

@@ -62,12 +62,12 @@ fn replay_verify(file: &Path, scene: Option<&str>, as_json: bool) -> Result<()> 
     let scene = rec.scene(scene)?;
     let v = rec.verify(&scene)?;
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     }
     match &v.divergence {
         None => {
             if !as_json {
-                println!(
+                outln!(
                     "{}: {} steps replayed, every robot_obs and scene_obs bit-identical",
                     file.display(),
                     v.steps
@@ -151,7 +151,7 @@ fn replay_from(
         .find(|e| e["event"] == "chain_ended")
         .and_then(|e| e["completed"].as_u64());
     if as_json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(
                 &json!({"result": result, "recorded_completed": recorded})
@@ -159,7 +159,7 @@ fn replay_from(
         );
         return Ok(());
     }
-    println!(
+    outln!(
         "chain {}: recorded actions for steps 0..{from}, then policy {policy_name}",
         chain_meta.index
     );
@@ -169,12 +169,12 @@ fn replay_from(
         } else {
             "failed"
         };
-        println!("  {} {t}: {outcome} in {} steps", i + 1, result.steps[i]);
+        outln!("  {} {t}: {outcome} in {} steps", i + 1, result.steps[i]);
     }
     if let Some(f) = &result.failure {
-        println!("  failure: {f}");
+        outln!("  failure: {f}");
     }
-    println!(
+    outln!(
         "  completed {} of {} (the recording: {})",
         result.completed,
         result.tasks.len(),

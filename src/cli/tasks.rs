@@ -58,11 +58,11 @@ impl TasksCommand {
 fn tasks_list(as_json: bool) -> Result<()> {
     let table = TaskTable::bundled();
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&table.tasks)?);
+        outln!("{}", serde_json::to_string_pretty(&table.tasks)?);
         return Ok(());
     }
     for t in &table.tasks {
-        println!("{:<26} cat {:>2}  {}", t.name, t.category, t.instruction);
+        outln!("{:<26} cat {:>2}  {}", t.name, t.category, t.instruction);
     }
     Ok(())
 }
@@ -85,17 +85,17 @@ fn tasks_explain(spec: &str, start: &Path, end: &Path, as_json: bool) -> Result<
         )
     })?;
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
     for (name, v) in &report.tasks {
         if v.done {
-            println!("{name}: done");
+            outln!("{name}: done");
         } else {
-            println!("{name}: {}", v.reason);
+            outln!("{name}: {}", v.reason);
         }
     }
-    println!(
+    outln!(
         "completed: {}",
         if report.completed.is_empty() {
             "none".to_string()

@@ -24,14 +24,14 @@ impl ValidateCommand {
 fn validate(spec: &str, as_json: bool) -> Result<()> {
     let problems = playtable::sim::validate::check(spec);
     if as_json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(
                 &json!({"valid": problems.is_empty(), "problems": problems})
             )?
         );
     } else if problems.is_empty() {
-        println!("{spec}: valid");
+        outln!("{spec}: valid");
     }
     if problems.is_empty() {
         return Ok(());

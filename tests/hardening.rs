@@ -1,0 +1,166 @@
+//! Regression tests for the hardening classes: orderly teardown under load, a locked output
+//! folder, a closed or full stdout, bounded counts, `--chains` with `--sequences`.
+
+use std::process::{Command, Stdio};
+
+mod common;
+use common::{playtable, stderr};
+
+/// Several recorded evaluations at once, each with two workers: every one exits 0. Before
+/// worker threads were joined and renderers dropped before exit, about one run in twenty
+/// aborted at exit with heap corruption under this load (`scripts/stress-teardown.sh` runs
+/// the long version).
+#[test]
+fn concurrent_recorded_evals_all_exit_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    for round in 0..2 {
+        let children: Vec<_> = (0..4)
+            .map(|k| {
+                let out = dir.path().join(format!("r{round}-{k}"));
+                let mut c = Command::new(env!("CARGO_BIN_EXE_playtable"));
+                c.args([
+                    "eval", "--policy", "noop", "--chains", "2", "--record", "all", "--jobs", "2",
+                ])
+                .arg("--out")
+                .arg(&out)
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped());
+                if k % 2 == 1 {
+                    c.arg("--vary");
+                }
+                c.spawn().unwrap()
+            })
+            .collect();
+        for child in children {
+            let o = child.wait_with_output().unwrap();
+            assert!(
+                o.status.success(),
+                "exit {:?}: {}",
+                o.status,
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+    }
+}
+
+/// A second run on a folder another run is writing to is refused with a message; the folder
+/// is not touched.
+#[test]
+fn a_locked_output_folder_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    std::fs::create_dir_all(&out).unwrap();
+    // This test holds the lock, as a running `playtable eval` would.
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(out.join(".playtable.lock"))
+        .unwrap();
+    lock.lock().unwrap();
+    let o = playtable(&[
+        "eval",
+        "--policy",
+        "noop",
+        "--chains",
+        "1",
+        "--record",
+        "none",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("another playtable run is writing to this folder"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.join("run.json").exists());
+    drop(lock);
+    let o = playtable(&[
+        "eval",
+        "--policy",
+        "noop",
+        "--chains",
+        "1",
+        "--record",
+        "none",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+/// A full stdout is an error with a message, not a panic.
+#[test]
+fn a_full_stdout_is_an_error_not_a_panic() {
+    let full = std::fs::OpenOptions::new().write(true).open("/dev/full");
+    let Ok(full) = full else { return };
+    let o = Command::new(env!("CARGO_BIN_EXE_playtable"))
+        .args(["tasks", "list"])
+        .stdout(full)
+        .output()
+        .unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("writing to standard output"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+}
+
+/// Counts outside their bounds are refused before any work starts.
+#[test]
+fn jobs_and_chains_are_bounded() {
+    for (flag, value) in [
+        ("--jobs", "0"),
+        ("--jobs", "100000"),
+        ("--chains", "0"),
+        ("--chains", "99999999999"),
+    ] {
+        let o = playtable(&[
+            "eval",
+            "--policy",
+            "noop",
+            flag,
+            value,
+            "--out",
+            "/nonexistent/x",
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("expected a whole number from 1 to"),
+            "{}",
+            stderr(&o)
+        );
+    }
+}
+
+/// `--chains N` with `--sequences FILE` runs the file's first N chains.
+#[test]
+fn chains_with_sequences_takes_the_first_n() {
+    let dir = tempfile::tempdir().unwrap();
+    let state = r#"{"led": 0, "lightbulb": 0, "slider": "right", "drawer": "closed", "red_block": "table", "blue_block": "slider_right", "pink_block": "slider_left", "grasped": 0}"#;
+    let tasks = r#"["open_drawer", "turn_on_led", "move_slider_left", "push_red_block_left", "close_drawer"]"#;
+    let file = dir.path().join("seq.json");
+    std::fs::write(
+        &file,
+        format!("[[{state}, {tasks}], [{state}, {tasks}], [{state}, {tasks}]]"),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let o = playtable(&[
+        "eval",
+        "--policy",
+        "noop",
+        "--chains",
+        "2",
+        "--record",
+        "none",
+        "--sequences",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines = std::fs::read_to_string(out.join("chains.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 2);
+}
