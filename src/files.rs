@@ -58,12 +58,43 @@ pub fn parse_actions(text: &str) -> Result<Vec<Action>> {
     Ok(out)
 }
 
-/// Writes a file through a temporary sibling and a rename, so a crash never leaves a
-/// half-written file under the final name.
+/// Writes `path` so that a crash never leaves a half-written file under its name: a new path
+/// or a regular file is written through a temporary sibling and a rename; a symlink is
+/// followed and its target written that way; anything else that exists (a device such as
+/// `/dev/null`, a FIFO) is written in place, never replaced; `-` is standard output.
 pub fn write_atomically(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> Result<()>,
 ) -> Result<()> {
+    if path.as_os_str() == "-" {
+        let stdout = std::io::stdout();
+        let mut lock = stdout.lock();
+        write(&mut lock)?;
+        return lock.flush().context("writing to standard output");
+    }
+    // Follow symlinks to the file they name, so the link stays a link.
+    let target = match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() => std::fs::canonicalize(path)
+            .with_context(|| format!("{}: cannot follow the symlink", path.display()))?,
+        _ => path.to_path_buf(),
+    };
+    match std::fs::metadata(&target) {
+        Ok(m) if m.is_dir() => bail!("{}: is a directory, expected a file", path.display()),
+        Ok(m) if !m.is_file() => {
+            // A device or a FIFO: write into it; renaming over it would replace the node.
+            let file = std::fs::OpenOptions::new()
+                .write(true)
+                .open(&target)
+                .with_context(|| format!("{}: cannot open for writing", path.display()))?;
+            let mut w = std::io::BufWriter::new(file);
+            write(&mut w)?;
+            return w
+                .flush()
+                .with_context(|| format!("{}: cannot write", path.display()));
+        }
+        _ => {}
+    }
+    let path = target.as_path();
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -77,8 +108,12 @@ pub fn write_atomically(
             .with_context(|| format!("{}: cannot create", tmp.display()))?;
         let mut w = std::io::BufWriter::new(file);
         write(&mut w)?;
-        w.flush()?;
-        w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+        w.flush()
+            .with_context(|| format!("{}: cannot write", tmp.display()))?;
+        w.into_inner()
+            .map_err(|e| e.into_error())?
+            .sync_all()
+            .with_context(|| format!("{}: cannot write", tmp.display()))?;
         Ok(())
     })();
     match result {
@@ -94,6 +129,30 @@ pub fn write_atomically(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn devices_and_symlinks_are_written_through_not_replaced() {
+        use std::os::unix::fs::FileTypeExt;
+        // A device: written into, still a device afterwards.
+        write_atomically(Path::new("/dev/null"), |w| Ok(w.write_all(b"x")?)).unwrap();
+        let m = std::fs::metadata("/dev/null").unwrap();
+        assert!(m.file_type().is_char_device());
+        // A symlink: its target gets the content, the link stays a link.
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("target.jsonl");
+        std::fs::write(&target, "old").unwrap();
+        let link = dir.path().join("link.jsonl");
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        write_atomically(&link, |w| Ok(w.write_all(b"new")?)).unwrap();
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "new");
+        // A directory is refused.
+        let e = write_atomically(dir.path(), |w| Ok(w.write_all(b"x")?)).unwrap_err();
+        assert!(format!("{e:#}").contains("is a directory"), "{e:#}");
+    }
 
     #[test]
     fn action_errors_name_the_line() {

@@ -53,6 +53,58 @@ fn bad(path: &Path, message: impl Into<String>) -> RecordError {
     }
 }
 
+/// Every chunk's CRC is checked as it is decompressed.
+const CHECK_CRCS: mcap::read::Options = mcap::read::Options::ValidateChunkCrcs;
+
+/// Checks the data section's CRC (MCAP's Data End record): it covers every byte from the start
+/// of the file to that record, so a flipped byte anywhere in the chunks, their headers or the
+/// records between them is found. A file whose writer left it 0 is not checked.
+fn check_data_crc(bytes: &[u8]) -> Result<(), String> {
+    // Footer record: opcode, length, summary start, summary offset start, summary CRC.
+    const MAGIC: usize = 8;
+    const FOOTER: usize = 1 + 8 + 8 + 8 + 4;
+    const DATA_END: usize = 1 + 8 + 4;
+    let incomplete = || "incomplete MCAP file: no footer".to_string();
+    let footer = bytes
+        .len()
+        .checked_sub(MAGIC + FOOTER)
+        .ok_or_else(incomplete)?;
+    if bytes[footer] != 0x02 {
+        return Err(incomplete());
+    }
+    let u64_at = |at: usize| {
+        bytes
+            .get(at..at + 8)
+            .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
+    };
+    let summary_start = u64_at(footer + 9).ok_or_else(incomplete)? as usize;
+    let end = if summary_start == 0 {
+        footer
+    } else {
+        summary_start
+    };
+    let data_end = end
+        .checked_sub(DATA_END)
+        .filter(|&d| d < bytes.len() && bytes[d] == 0x0f)
+        .ok_or_else(|| {
+            "damaged MCAP file: no Data End record where the footer points".to_string()
+        })?;
+    let saved = u32::from_le_bytes(
+        bytes[data_end + 9..data_end + 13]
+            .try_into()
+            .expect("4 bytes"),
+    );
+    if saved != 0 {
+        let computed = crc32fast::hash(&bytes[..data_end]);
+        if computed != saved {
+            return Err(format!(
+                "damaged MCAP file: data section CRC {computed:08x}, the file says {saved:08x}"
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn mcap_err(path: &Path, e: impl std::fmt::Display) -> RecordError {
     RecordError::Mcap {
         path: path.to_path_buf(),
@@ -81,7 +133,9 @@ impl Recording {
             path: path.to_path_buf(),
             source,
         })?;
-        // A complete MCAP file ends with its footer and the magic; a cut one does not.
+        // A complete MCAP file ends with its footer and the magic; a cut one does not. Any
+        // byte changed in the data section fails its CRC, checked before anything is parsed.
+        check_data_crc(&bytes).map_err(|m| bad(path, m))?;
         let summary = mcap::Summary::read(&bytes)
             .map_err(|e| bad(path, format!("incomplete or damaged MCAP file ({e})")))?
             .ok_or_else(|| bad(path, "incomplete MCAP file: no summary section"))?;
@@ -109,7 +163,9 @@ impl Recording {
             duration_ns: 0,
             bytes: Vec::new(),
         };
-        for m in mcap::MessageStream::new(&bytes).map_err(|e| mcap_err(path, e))? {
+        for m in mcap::MessageStream::new_with_options(&bytes, CHECK_CRCS.into())
+            .map_err(|e| mcap_err(path, e))?
+        {
             let m = m.map_err(|e| bad(path, format!("damaged message data ({e})")))?;
             let topic = m.channel.topic.as_str();
             let entry = rec
@@ -273,7 +329,8 @@ impl Recording {
         use foxglove::Decode;
         let topic = format!("/camera/{name}/rgb");
         let mut out = Vec::new();
-        let stream = mcap::MessageStream::new(&self.bytes).map_err(|e| mcap_err(&self.path, e))?;
+        let stream = mcap::MessageStream::new_with_options(&self.bytes, CHECK_CRCS.into())
+            .map_err(|e| mcap_err(&self.path, e))?;
         for m in stream {
             let m = m.map_err(|e| mcap_err(&self.path, e))?;
             if m.channel.topic != topic {

@@ -164,3 +164,88 @@ fn chains_with_sequences_takes_the_first_n() {
     let lines = std::fs::read_to_string(out.join("chains.jsonl")).unwrap();
     assert_eq!(lines.lines().count(), 2);
 }
+
+/// One byte flipped anywhere in a recording's data section: `inspect`, `replay --verify` and
+/// `export` all refuse the file, naming the damage, instead of reading wrong frames.
+#[test]
+fn a_damaged_recording_is_refused_by_every_reader() {
+    let dir = tempfile::tempdir().unwrap();
+    let actions = dir.path().join("a.jsonl");
+    std::fs::write(&actions, "[1,0,0,0,0,0,1]\n".repeat(5)).unwrap();
+    let rec = dir.path().join("r.mcap");
+    let o = playtable(&[
+        "rollout",
+        "--actions",
+        actions.to_str().unwrap(),
+        "--out",
+        dir.path().join("o.jsonl").to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let good = std::fs::read(&rec).unwrap();
+    // Positions inside the data section: the first third of the file is chunks.
+    for at in [good.len() / 6, good.len() / 4, good.len() / 3] {
+        let mut bad = good.clone();
+        bad[at] ^= 0x20;
+        let path = dir.path().join(format!("bad{at}.mcap"));
+        std::fs::write(&path, &bad).unwrap();
+        let p = path.to_str().unwrap();
+        let gif = dir.path().join("x.gif");
+        for args in [
+            vec!["inspect", p],
+            vec!["replay", p, "--verify"],
+            vec!["export", p, "--gif", gif.to_str().unwrap()],
+        ] {
+            let o = playtable(&args);
+            let e = stderr(&o);
+            assert_eq!(
+                o.status.code(),
+                Some(1),
+                "{args:?} on a byte flipped at {at}: {e}"
+            );
+            assert!(e.contains("damaged") || e.contains("CRC"), "{args:?}: {e}");
+            assert!(!e.contains("panicked"), "{e}");
+        }
+    }
+}
+
+/// Output paths that are not regular files are written through, never replaced.
+#[test]
+fn rollout_writes_through_a_symlink() {
+    let dir = tempfile::tempdir().unwrap();
+    let actions = dir.path().join("a.jsonl");
+    std::fs::write(&actions, "[1,0,0,0,0,0,1]\n").unwrap();
+    let target = dir.path().join("target.jsonl");
+    std::fs::write(&target, "").unwrap();
+    let link = dir.path().join("link.jsonl");
+    std::os::unix::fs::symlink(&target, &link).unwrap();
+    let o = playtable(&[
+        "rollout",
+        "--actions",
+        actions.to_str().unwrap(),
+        "--out",
+        link.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert!(std::fs::read_to_string(&target)
+        .unwrap()
+        .contains("robot_obs"));
+    let o = playtable(&[
+        "rollout",
+        "--actions",
+        actions.to_str().unwrap(),
+        "--out",
+        "/dev/null",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    use std::os::unix::fs::FileTypeExt;
+    assert!(std::fs::metadata("/dev/null")
+        .unwrap()
+        .file_type()
+        .is_char_device());
+}

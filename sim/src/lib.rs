@@ -15,6 +15,7 @@ pub mod scene;
 pub mod tasks;
 pub mod urdf;
 pub mod validate;
+mod variation;
 pub mod world;
 
 pub use action::{Action, Orientation};

@@ -2,6 +2,9 @@
 //! field path: syntax, unknown / missing / mistyped fields section by section, values that make
 //! no sense, assets and URDFs, joint and link names, and the layout's geometry.
 
+mod layout;
+mod values;
+
 use std::fmt;
 use std::path::{Path, PathBuf};
 

@@ -1,0 +1,300 @@
+//! Building a world from a scene: the rapier bodies, colliders and joints of the robot, the
+//! desk and the blocks.
+
+use super::*;
+
+fn multiply_friction(b: ColliderBuilder, friction: f32) -> ColliderBuilder {
+    b.friction(friction)
+        .friction_combine_rule(CoefficientCombineRule::Multiply)
+        .restitution(0.0)
+}
+
+/// The half extents of the one box a block (or distractor) URDF is made of, unscaled.
+pub(crate) fn block_box(scene: &Scene, urdf_name: &str) -> Result<[f32; 3]> {
+    let (path, text) = scene.read_asset(urdf_name)?;
+    let desc = urdf::parse(&path, &text)?;
+    let link = match desc.links.as_slice() {
+        [link] => link,
+        _ => {
+            return Err(SimError::Urdf {
+                path,
+                message: format!(
+                    "a block URDF must have exactly one link, found {}",
+                    desc.links.len()
+                ),
+            })
+        }
+    };
+    let boxes: Vec<_> = link
+        .collision
+        .iter()
+        .filter_map(|c| match &c.geometry {
+            rapier3d_urdf::urdf_rs::Geometry::Box { size } => Some([
+                size[0] as f32 / 2.0,
+                size[1] as f32 / 2.0,
+                size[2] as f32 / 2.0,
+            ]),
+            _ => None,
+        })
+        .collect();
+    match boxes.as_slice() {
+        [half] => Ok(*half),
+        _ => Err(SimError::Urdf {
+            path,
+            message: "a block URDF must have exactly one <box> collision".into(),
+        }),
+    }
+}
+
+impl World {
+    /// Builds the world of a scene, in its neutral state (robot neutral, parts at 0, blocks
+    /// from the seed-0 random layout).
+    ///
+    /// The layout reset is not only for callers that use the world as built: rapier keeps
+    /// contact and solver state across resets, so a chain reset from CALVIN's vectors
+    /// evolves differently after this layout than straight after construction (measured: 12
+    /// of the expert's first 24 chains changed without it). Every chain starts from here.
+    pub fn new(scene: &Scene) -> Result<World> {
+        let mut phys = PhysicsWorld::new();
+        let p = &scene.physics;
+        phys.gravity = Vector::from(p.gravity);
+        {
+            let ip = &mut phys.integration_parameters;
+            ip.dt = p.timestep;
+            ip.length_unit = p.length_unit;
+            ip.contact_softness.natural_frequency = p.contact_natural_frequency;
+            ip.static_contact_softness.natural_frequency = p.static_contact_natural_frequency;
+            ip.num_solver_iterations = p.solver_iterations;
+            // One Coulomb cone per contact point: the simplified model lets a pinched block
+            // pivot between the fingers.
+            ip.friction_model = FrictionModel::Coulomb;
+            // Contacts must be reported out to the snapshot distance.
+            let need = 2.0 * p.contact_distance / p.length_unit;
+            ip.normalized_prediction_distance = ip.normalized_prediction_distance.max(need);
+        }
+        let mut owners = HashMap::new();
+
+        // Floor: a big box whose top face is z = 0.
+        let floor = phys
+            .bodies
+            .insert(RigidBodyBuilder::fixed().translation(Vector::new(0.0, 0.0, -5.0)));
+        let fc = phys.colliders.insert_with_parent(
+            multiply_friction(ColliderBuilder::cuboid(100.0, 100.0, 5.0), 1.0),
+            floor,
+            &mut phys.bodies,
+        );
+        owners.insert(
+            fc,
+            ContactRef {
+                body: BodyRef::Floor,
+                link: "base_link".into(),
+            },
+        );
+
+        // Robot: gravity-compensated, never asleep.
+        let r = &scene.robot;
+        let (rpath, rtext) = scene.read_asset(&r.urdf)?;
+        let rdesc = urdf::parse(&rpath, &rtext)?;
+        let base = Pose::from_parts(
+            Vector::from(r.base_position),
+            quat_from_euler([0.0, 0.0, r.base_yaw]),
+        );
+        let robot_urdf = urdf::insert(
+            &rpath,
+            &rdesc,
+            base,
+            RigidBodyBuilder::dynamic()
+                .gravity_scale(0.0)
+                .can_sleep(false),
+            multiply_friction(ColliderBuilder::default().density(0.0), r.control.friction),
+            &mut phys,
+        )?;
+        for (link, cols) in &robot_urdf.colliders {
+            for c in cols {
+                owners.insert(
+                    *c,
+                    ContactRef {
+                        body: BodyRef::Robot,
+                        link: link.clone(),
+                    },
+                );
+            }
+        }
+        for fj in &r.control.finger_joints {
+            let child = rdesc
+                .joints
+                .iter()
+                .find(|j| &j.name == fj)
+                .map(|j| j.child.link.clone());
+            for c in child
+                .and_then(|l| robot_urdf.colliders.get(&l))
+                .into_iter()
+                .flatten()
+            {
+                if let Some(col) = phys.colliders.get_mut(*c) {
+                    col.set_friction(r.control.finger_friction);
+                }
+            }
+        }
+        let robot = Robot::new(&robot_urdf, &r.control, r.neutral_joints, &mut phys)?;
+
+        // Desk.
+        let d = &scene.desk;
+        let (dpath, dtext) = scene.read_asset(&d.urdf)?;
+        let ddesc = urdf::parse(&dpath, &dtext)?;
+        let desk_urdf = urdf::insert(
+            &dpath,
+            &ddesc,
+            Pose::from_translation(Vector::from(d.position)),
+            RigidBodyBuilder::dynamic().can_sleep(false),
+            multiply_friction(ColliderBuilder::default().density(0.0), d.friction),
+            &mut phys,
+        )?;
+        for (link, cols) in &desk_urdf.colliders {
+            for c in cols {
+                owners.insert(
+                    *c,
+                    ContactRef {
+                        body: BodyRef::Desk,
+                        link: link.clone(),
+                    },
+                );
+            }
+        }
+        let parts = &d.parts;
+        let range = |name: &str| -> Result<[f32; 2]> {
+            let j = ddesc
+                .joints
+                .iter()
+                .find(|j| j.name == name)
+                .ok_or_else(|| SimError::Urdf {
+                    path: dpath.clone(),
+                    message: format!("no joint named `{name}`"),
+                })?;
+            Ok([j.limit.lower as f32, j.limit.upper as f32])
+        };
+        let desk = Desk {
+            door: desk_urdf.joint(&parts.door_joint)?,
+            drawer: desk_urdf.joint(&parts.drawer_joint)?,
+            button: desk_urdf.joint(&parts.button_joint)?,
+            switch: desk_urdf.joint(&parts.switch_joint)?,
+            ranges: [
+                range(&parts.door_joint)?,
+                range(&parts.drawer_joint)?,
+                range(&parts.button_joint)?,
+                range(&parts.switch_joint)?,
+            ],
+            urdf: desk_urdf,
+        };
+        // Door, drawer and switch stay where they are left, braking with a bounded force;
+        // the button springs back to 0.
+        for h in [desk.door, desk.drawer, desk.switch] {
+            let (data, axis) = joints::data_mut(&mut phys.multibody_joints, h);
+            data.set_motor_model(axis, MotorModel::ForceBased);
+            // A stiff velocity constraint capped at the brake force acts as Coulomb friction;
+            // with a soft one (1000 N·s/m) the switch crept down its incline at 2 mm/s under
+            // its own weight (measured) and the bulb went out by itself.
+            data.set_motor_velocity(axis, 0.0, 1.0e6);
+            data.set_motor_max_force(axis, parts.brake_force);
+        }
+        {
+            let (data, axis) = joints::data_mut(&mut phys.multibody_joints, desk.button);
+            data.set_motor_model(axis, MotorModel::ForceBased);
+            data.set_motor_position(axis, 0.0, parts.button_stiffness, 20.0);
+            data.set_motor_max_force(axis, parts.button_force);
+        }
+
+        // Blocks and distractors: one dynamic body each, a box from its URDF scaled by the
+        // scene, mass and friction from the scene.
+        let mut blocks = Vec::new();
+        let mut block_visuals = Vec::new();
+        let movable = scene
+            .blocks
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                (
+                    BodyRef::Block(i),
+                    &b.name,
+                    &b.urdf,
+                    b.color,
+                    b.mass,
+                    b.friction,
+                    b.scale,
+                )
+            })
+            .chain(scene.distractors.iter().enumerate().map(|(i, d)| {
+                (
+                    BodyRef::Distractor(i),
+                    &d.name,
+                    &d.urdf,
+                    d.color,
+                    d.mass,
+                    d.friction,
+                    d.scale,
+                )
+            }));
+        let mut distractors = Vec::new();
+        for (owner, name, urdf, color, mass, friction, scale) in movable {
+            let unscaled = block_box(scene, urdf)?;
+            let half = unscaled.map(|h| h * scale);
+            let body = phys
+                .bodies
+                .insert(RigidBodyBuilder::dynamic().can_sleep(false));
+            let col = phys.colliders.insert_with_parent(
+                multiply_friction(ColliderBuilder::cuboid(half[0], half[1], half[2]), friction)
+                    .mass(mass),
+                body,
+                &mut phys.bodies,
+            );
+            let is_block = matches!(owner, BodyRef::Block(_));
+            owners.insert(
+                col,
+                ContactRef {
+                    body: owner,
+                    link: "base_link".into(),
+                },
+            );
+            block_visuals.push((
+                body,
+                Visual {
+                    geometry: VisualGeometry::Box(half.map(|h| 2.0 * h)),
+                    body_from_visual: Pose::IDENTITY,
+                    rgba: [color[0], color[1], color[2], 1.0],
+                    material: None,
+                    link: name.clone(),
+                },
+            ));
+            let b = Block {
+                body,
+                half_extents: half,
+                rest_lift: half[2] - unscaled[2],
+            };
+            if is_block {
+                blocks.push(b);
+            } else {
+                distractors.push(b);
+            }
+        }
+
+        let mut world = World {
+            scene: scene.clone(),
+            phys,
+            robot,
+            robot_urdf,
+            desk,
+            blocks,
+            distractors,
+            block_visuals,
+            lights: Lights {
+                led: false,
+                bulb: false,
+                button_was_pressed: false,
+            },
+            owners,
+            steps: 0,
+        };
+        world.reset_random(0)?;
+        Ok(world)
+    }
+}

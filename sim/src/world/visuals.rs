@@ -1,0 +1,105 @@
+//! The world as a renderer and a recording see it: placed visuals and named body poses.
+
+use super::*;
+
+impl World {
+    /// The world pose of every body, named for a transform tree: `robot/LINK`, `desk/LINK`
+    /// `block/NAME` and `distractor/NAME`, in a fixed order (robot links, desk links, blocks,
+    /// distractors, each in scene order).
+    pub fn body_poses(&self) -> Vec<(String, Pose)> {
+        let mut out = Vec::new();
+        for (prefix, u) in [("robot", &self.robot_urdf), ("desk", &self.desk.urdf)] {
+            for (link, body) in &u.bodies {
+                out.push((
+                    format!("{prefix}/{link}"),
+                    *self.phys.bodies[*body].position(),
+                ));
+            }
+        }
+        for (b, cfg) in self.blocks.iter().zip(&self.scene.blocks) {
+            out.push((
+                format!("block/{}", cfg.name),
+                *self.phys.bodies[b.body].position(),
+            ));
+        }
+        for (b, cfg) in self.distractors.iter().zip(&self.scene.distractors) {
+            out.push((
+                format!("distractor/{}", cfg.name),
+                *self.phys.bodies[b.body].position(),
+            ));
+        }
+        out
+    }
+
+    /// Every visual of the world at its current pose, lights coloured by their state, the
+    /// desk's woods in the scene's colours, and the floor (CALVIN's grey and white checker).
+    pub fn visuals(&self) -> Vec<PlacedVisual> {
+        let d = &self.scene.desk;
+        let lights = &d.lights;
+        let front_links = [
+            self.desk_child_link(&d.parts.door_joint),
+            self.desk_child_link(&d.parts.drawer_joint),
+        ];
+        let mut out = vec![PlacedVisual {
+            geometry: VisualGeometry::Box([8.0, 8.0, 0.01]),
+            world_from_visual: Pose::from_translation(Vector::new(0.0, 0.0, -0.005)),
+            rgba: [1.0; 4],
+            finish: Finish::Checker,
+        }];
+        let all = self
+            .robot_urdf
+            .visuals
+            .iter()
+            .map(|v| (v, false))
+            .chain(self.desk.urdf.visuals.iter().map(|v| (v, true)))
+            .chain(self.block_visuals.iter().map(|v| (v, false)));
+        for ((body, v), is_desk) in all {
+            let mut rgba = v.rgba;
+            let mut finish = Finish::Plain;
+            if is_desk {
+                let light = |on: bool, on_rgb: [f32; 3]| if on { on_rgb } else { lights.off };
+                let rgb = if v.link == lights.led_link {
+                    light(self.lights.led, lights.led_on)
+                } else if v.link == lights.bulb_link {
+                    light(self.lights.bulb, lights.bulb_on)
+                } else if front_links
+                    .iter()
+                    .any(|l| l.as_deref() == Some(v.link.as_str()))
+                {
+                    finish = Finish::Wood;
+                    d.front_color
+                } else if v.material.as_deref() == Some("wood") {
+                    finish = Finish::Wood;
+                    d.color
+                } else {
+                    [rgba[0], rgba[1], rgba[2]]
+                };
+                rgba = [rgb[0], rgb[1], rgb[2], rgba[3]];
+            }
+            out.push(PlacedVisual {
+                geometry: v.geometry.clone(),
+                world_from_visual: *self.phys.bodies[*body].position() * v.body_from_visual,
+                rgba,
+                finish,
+            });
+        }
+        out
+    }
+
+    pub(crate) fn desk_child_link(&self, joint: &str) -> Option<String> {
+        self.desk
+            .urdf
+            .joints
+            .get(joint)
+            .and_then(|h| self.phys.multibody_joints.get(*h))
+            .and_then(|(mb, l)| mb.link(l).map(|l| l.rigid_body_handle()))
+            .and_then(|rb| {
+                self.desk
+                    .urdf
+                    .bodies
+                    .iter()
+                    .find(|(_, b)| **b == rb)
+                    .map(|(n, _)| n.clone())
+            })
+    }
+}
