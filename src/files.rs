@@ -4,6 +4,7 @@ use std::io::Write;
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
+use playtable_sim::input::{limits, read_text};
 use playtable_sim::Action;
 use serde::{Deserialize, Serialize};
 
@@ -19,8 +20,7 @@ pub struct ResetState {
 
 /// Reads a reset file.
 pub fn read_reset(path: &Path) -> Result<ResetState> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{}: cannot read reset file", path.display()))?;
+    let text = read_text(path, limits::STATE, "reset file")?;
     // serde_json has no NaN or infinity literals, so finite numbers are all it can hold;
     // lengths are checked by the world on reset.
     serde_json::from_str(&text).with_context(|| {
@@ -34,8 +34,7 @@ pub fn read_reset(path: &Path) -> Result<ResetState> {
 /// Reads an action file: JSON lines, each a bare array of 7 numbers (relative, normalized) or
 /// `{"type": ..., "action": [...]}`. Blank lines are skipped.
 pub fn read_actions(path: &Path) -> Result<Vec<Action>> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{}: cannot read action file", path.display()))?;
+    let text = read_text(path, limits::ACTIONS, "action file")?;
     parse_actions(&text).with_context(|| format!("{}: invalid action file", path.display()))
 }
 
@@ -46,6 +45,14 @@ pub fn parse_actions(text: &str) -> Result<Vec<Action>> {
         let line = line.trim();
         if line.is_empty() {
             continue;
+        }
+        if line.len() > limits::ACTION_LINE {
+            bail!(
+                "line {}: {} bytes, more than an action line may have ({} bytes)",
+                i + 1,
+                line.len(),
+                limits::ACTION_LINE
+            );
         }
         match Action::from_json(line) {
             Ok(a) => out.push(a),

@@ -105,6 +105,12 @@ fn check_data_crc(bytes: &[u8]) -> Result<(), String> {
     Ok(())
 }
 
+/// A message without the `PATH: ` its error already starts with (the caller adds it).
+fn strip_path(message: &str, path: &Path) -> String {
+    let prefix = format!("{}: ", path.display());
+    message.strip_prefix(&prefix).unwrap_or(message).to_string()
+}
+
 fn mcap_err(path: &Path, e: impl std::fmt::Display) -> RecordError {
     RecordError::Mcap {
         path: path.to_path_buf(),
@@ -129,10 +135,12 @@ fn floats(path: &Path, topic: &str, v: &Value) -> Result<Vec<f32>, RecordError> 
 impl Recording {
     /// Reads a recording; refuses files that are cut short or were not written by playtable.
     pub fn open(path: &Path) -> Result<Recording, RecordError> {
-        let bytes = std::fs::read(path).map_err(|source| RecordError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let bytes = playtable_sim::input::read_bytes(
+            path,
+            playtable_sim::input::limits::RECORDING,
+            "MCAP recording",
+        )
+        .map_err(|e| bad(path, strip_path(&e.to_string(), path)))?;
         // A complete MCAP file ends with its footer and the magic; a cut one does not. Any
         // byte changed in the data section fails its CRC, checked before anything is parsed.
         check_data_crc(&bytes).map_err(|m| bad(path, m))?;

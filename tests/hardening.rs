@@ -249,3 +249,66 @@ fn rollout_writes_through_a_symlink() {
         .file_type()
         .is_char_device());
 }
+
+/// Readers refuse what is not a regular file, at once and saying what it is: nothing blocks on
+/// a FIFO or grows on `/dev/zero`.
+#[test]
+fn readers_refuse_devices_fifos_and_directories() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("fifo.jsonl");
+    let made = Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .map(|s| s.success());
+    let d = dir.path().to_str().unwrap();
+    let mut cases = vec![
+        (
+            vec!["rollout", "--actions", "/dev/zero"],
+            "is a character device",
+        ),
+        (vec!["rollout", "--actions", d], "is a directory"),
+        (
+            vec![
+                "tasks",
+                "explain",
+                "--start",
+                "/dev/zero",
+                "--end",
+                "/dev/zero",
+            ],
+            "is a character device",
+        ),
+        (vec!["validate", d], "is a directory"),
+        (vec!["inspect", "/dev/zero"], "is a character device"),
+    ];
+    let f = fifo.to_str().unwrap().to_string();
+    if made.unwrap_or(false) {
+        cases.push((vec!["rollout", "--actions", f.as_str()], "is a FIFO"));
+        cases.push((
+            vec!["eval", "--sequences", f.as_str(), "--out", d],
+            "is a FIFO",
+        ));
+    }
+    for (args, needle) in cases {
+        let o = playtable(&args);
+        let e = stderr(&o);
+        assert_ne!(o.status.code(), Some(0), "{args:?}");
+        assert!(e.contains(needle), "{args:?}: {e}");
+    }
+}
+
+/// An action that is finite as a double but not as the simulator's f32 is refused with its
+/// line, before it can wedge the target pose.
+#[test]
+fn huge_action_numbers_are_refused_with_their_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let actions = dir.path().join("a.jsonl");
+    std::fs::write(&actions, "[0,0,0,0,0,0,1]\n[1e308,0,0,0,0,0,1]\n").unwrap();
+    let o = playtable(&["rollout", "--actions", actions.to_str().unwrap()]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("line 2") && e.contains("must lie within ±1000"),
+        "{e}"
+    );
+}

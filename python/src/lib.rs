@@ -397,8 +397,12 @@ fn evaluate<'py>(
         .observer(&*shared);
     evaluator = match &sequences {
         Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| value_error(format!("{}: cannot read: {e}", p.display())))?;
+            let text = playtable::sim::input::read_text(
+                p,
+                playtable::sim::input::limits::SEQUENCES,
+                "chain list",
+            )
+            .map_err(value_error)?;
             let list = playtable::sim::chains::parse_sequences(&text, TaskTable::bundled())
                 .map_err(|e| value_error(format!("{}: {e}", p.display())))?;
             evaluator.chain_list(list)

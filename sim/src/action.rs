@@ -4,6 +4,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, SimError};
 
+/// The largest magnitude of any number of an action read from a file or from Python.
+pub const ACTION_LIMIT: f64 = 1000.0;
+
 /// Gripper command: any value > 0 opens, anything else closes (CALVIN's eval binarization).
 pub fn gripper_opens(value: f32) -> bool {
     value > 0.0
@@ -57,12 +60,25 @@ impl Action {
         Action::CartesianRel([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
     }
 
-    /// Builds an action from its type name and numbers, checking length and finiteness.
+    /// Builds an action from its type name and numbers, checking length, finiteness and
+    /// magnitude: every number within ±[`ACTION_LIMIT`], checked before the conversion to the
+    /// simulator's `f32` (where 1e308 would become infinity and wedge the target pose).
     pub fn from_parts(kind: &str, v: &[f64]) -> Result<Action> {
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
             return Err(SimError::InvalidAction(format!(
                 "element {i} is not a finite number ({})",
                 v[i]
+            )));
+        }
+        if let Some(i) = v.iter().position(|x| x.abs() > ACTION_LIMIT) {
+            return Err(SimError::InvalidAction(format!(
+                "element {i} is {}: action numbers must lie within ±{ACTION_LIMIT} (normalized \
+                 relative actions are clipped to ±1; positions are metres, angles radians)",
+                if v[i].abs() >= 1e6 {
+                    format!("{:e}", v[i])
+                } else {
+                    v[i].to_string()
+                }
             )));
         }
         let f: Vec<f32> = v.iter().map(|x| *x as f32).collect();
@@ -193,6 +209,15 @@ mod tests {
             (
                 r#"{"type":"joint_abs","action":[0,0,0]}"#,
                 "expects 8 numbers",
+            ),
+            // Finite in f64, infinite in f32: refused before the conversion.
+            (
+                "[1e308,0,0,0,0,0,1]",
+                "element 0 is 1e308: action numbers must lie within",
+            ),
+            (
+                r#"{"type":"cartesian_abs","action":[0.5,0,1001,0,0,0,1]}"#,
+                "element 2 is 1001",
             ),
         ] {
             let e = Action::from_json(text).unwrap_err().to_string();

@@ -14,6 +14,14 @@ pub enum SimError {
         #[source]
         source: std::io::Error,
     },
+    /// A file that cannot be what it should be: not a regular file, too large, not text.
+    #[error("{path}: {message}")]
+    Input {
+        /// The file.
+        path: PathBuf,
+        /// What it is instead.
+        message: String,
+    },
     /// A scene file is not valid TOML or does not match the scene format.
     #[error("{path}: {message}")]
     SceneFormat {

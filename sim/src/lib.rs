@@ -7,6 +7,7 @@ pub mod chains;
 pub mod contacts;
 mod error;
 pub mod hash;
+pub mod input;
 mod joints;
 pub mod layout;
 pub mod math;

@@ -499,10 +499,7 @@ impl Scene {
 
     /// Reads and validates a scene file.
     pub fn from_file(path: &Path) -> Result<Scene> {
-        let text = std::fs::read_to_string(path).map_err(|source| SimError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::input::read_text(path, crate::input::limits::SCENE, "scene file")?;
         Scene::parse(&text, SceneSource::File(path.to_path_buf()), "")
     }
 
@@ -533,11 +530,11 @@ impl Scene {
             let dir = scene_path.parent().unwrap_or(Path::new("."));
             for candidate in [dir.join(name), dir.join("../assets").join(name)] {
                 if candidate.is_file() {
-                    let text =
-                        std::fs::read_to_string(&candidate).map_err(|source| SimError::Io {
-                            path: candidate.clone(),
-                            source,
-                        })?;
+                    let text = crate::input::read_text(
+                        &candidate,
+                        crate::input::limits::URDF,
+                        "URDF file",
+                    )?;
                     return Ok((candidate, text));
                 }
             }

@@ -8,6 +8,7 @@ use playtable::eval::{
     ChainResult, Evaluator, Observer, Progress, RecordMode, RenderMode, RunReport,
 };
 use playtable::files;
+use playtable::sim::input::{limits, read_text};
 use playtable::sim::{chains, TaskTable};
 
 use super::start::load_scene;
@@ -172,8 +173,7 @@ impl EvalArgs {
             .out(&out);
         evaluator = match &self.sequences {
             Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .with_context(|| format!("{}: cannot read", p.display()))?;
+                let text = read_text(p, limits::SEQUENCES, "chain list")?;
                 let mut list = chains::parse_sequences(&text, TaskTable::bundled())
                     .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
                 if let Some(n) = self.chains {
@@ -273,8 +273,7 @@ fn finish_report(
 ) -> Result<()> {
     let baseline = match &args.baseline {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("{}: cannot read baseline", path.display()))?;
+            let text = read_text(path, limits::RUN_FILE, "baseline results.json")?;
             let v: serde_json::Value = serde_json::from_str(&text)
                 .with_context(|| format!("{}: not a results.json", path.display()))?;
             let avg = v["avg_len"].as_f64().with_context(|| {

@@ -43,6 +43,12 @@ pub(crate) fn lock(out: &Path) -> Result<File, EvalError> {
     }
 }
 
+/// Reads one of a run's files, with the input limits of every reader.
+fn read_run_file(path: &Path, what: &str) -> Result<String, EvalError> {
+    playtable_sim::input::read_text(path, playtable_sim::input::limits::RUN_FILE, what)
+        .map_err(EvalError::from)
+}
+
 fn read_json_lines(path: &Path) -> Vec<ChainResult> {
     let Ok(f) = File::open(path) else {
         return Vec::new();
@@ -58,7 +64,7 @@ fn read_json_lines(path: &Path) -> Vec<ChainResult> {
 /// Reads a finished run's `chains.jsonl`.
 pub fn read_chains(dir: &Path) -> Result<Vec<ChainResult>, EvalError> {
     let path = dir.join("chains.jsonl");
-    let text = std::fs::read_to_string(&path).map_err(EvalError::io(&path, "cannot read"))?;
+    let text = read_run_file(&path, "chains.jsonl")?;
     text.lines()
         .enumerate()
         .map(|(i, l)| {
@@ -73,11 +79,10 @@ pub fn read_chains(dir: &Path) -> Result<Vec<ChainResult>, EvalError> {
 /// Reads a run's `run.json`, if it has one.
 pub(crate) fn read_run_id(dir: &Path) -> Result<Option<RunId>, EvalError> {
     let path = dir.join("run.json");
-    let text = match std::fs::read_to_string(&path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(EvalError::io(&path, "cannot read")(e)),
-    };
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = read_run_file(&path, "run.json")?;
     serde_json::from_str(&text)
         .map(Some)
         .map_err(|e| EvalError::BadFile {
@@ -89,7 +94,7 @@ pub(crate) fn read_run_id(dir: &Path) -> Result<Option<RunId>, EvalError> {
 /// Reads a run's `results.json`.
 pub(crate) fn read_report(dir: &Path) -> Result<RunReport, EvalError> {
     let path = dir.join("results.json");
-    let text = std::fs::read_to_string(&path).map_err(EvalError::io(&path, "cannot read"))?;
+    let text = read_run_file(&path, "results.json")?;
     serde_json::from_str(&text).map_err(|e| EvalError::BadFile {
         path,
         message: format!("not a playtable results.json: {e}"),

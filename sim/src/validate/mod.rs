@@ -518,14 +518,14 @@ fn strip_path(message: &str, path: &Path) -> String {
 pub fn check(spec: &str) -> Vec<Problem> {
     let path = Path::new(spec);
     if path.extension().is_some_and(|e| e == "toml") || path.exists() {
-        return match std::fs::read_to_string(path) {
+        return match crate::input::read_text(path, crate::input::limits::SCENE, "scene file") {
             Ok(text) => check_text(&text, SceneSource::File(path.to_path_buf()), "", true).1,
             Err(e) => vec![Problem {
                 path: path.to_path_buf(),
                 line: None,
                 column: None,
                 field: String::new(),
-                message: format!("cannot read: {e}"),
+                message: strip_path(&e.to_string(), path),
             }],
         };
     }
