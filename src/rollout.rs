@@ -3,7 +3,7 @@
 use std::io::Write;
 
 use anyhow::Result;
-use playtable_sim::Action;
+use playtable_sim::{Action, StabilityLimits};
 use serde::Serialize;
 
 use crate::env::Env;
@@ -36,6 +36,9 @@ pub fn run(
             rec.action(step as u64, a)?;
         }
         env.step(a);
+        env.world
+            .check_stable(&StabilityLimits::default())
+            .map_err(|u| anyhow::anyhow!("action {} of the file: {u}", step + 1))?;
         let robot_obs = env.world.robot_obs();
         let scene_obs = env.world.scene_obs();
         serde_json::to_writer(

@@ -58,17 +58,20 @@ fn a_locked_output_folder_is_refused() {
         .open(out.join(".playtable.lock"))
         .unwrap();
     lock.lock().unwrap();
-    let o = playtable(&[
-        "eval",
-        "--policy",
-        "noop",
-        "--chains",
-        "1",
-        "--record",
-        "none",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let eval = || {
+        playtable(&[
+            "eval",
+            "--policy",
+            "noop",
+            "--chains",
+            "1",
+            "--record",
+            "none",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let o = eval();
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("another playtable run is writing to this folder"),
@@ -77,17 +80,7 @@ fn a_locked_output_folder_is_refused() {
     );
     assert!(!out.join("run.json").exists());
     drop(lock);
-    let o = playtable(&[
-        "eval",
-        "--policy",
-        "noop",
-        "--chains",
-        "1",
-        "--record",
-        "none",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = eval();
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
@@ -311,4 +304,95 @@ fn huge_action_numbers_are_refused_with_their_line() {
         e.contains("line 2") && e.contains("must lie within ±1000"),
         "{e}"
     );
+}
+
+/// Slams the arm between two far absolute targets every step, opening and closing the
+/// gripper: the physics cannot follow.
+struct Slammer(u32);
+
+impl playtable::policy::Policy for Slammer {
+    fn step(
+        &mut self,
+        _obs: &playtable::policy::Observation<'_>,
+        _instruction: &str,
+    ) -> playtable::sim::Action {
+        self.0 += 1;
+        let far = self.0 % 2 == 0;
+        playtable::sim::Action::CartesianAbs {
+            position: if far {
+                [0.6, 0.4, 0.9]
+            } else {
+                [-0.4, -0.4, 0.2]
+            },
+            orientation: playtable::sim::Orientation::Euler([
+                3.14,
+                0.0,
+                if far { -1.5 } else { 1.5 },
+            ]),
+            gripper: if self.0 % 4 < 2 { 1.0 } else { -1.0 },
+        }
+    }
+}
+
+/// A chain driven into instability ends there with the step and body named in its result;
+/// the other chains of the run go on as before.
+#[test]
+fn a_chain_that_blows_up_is_stopped_and_the_run_goes_on() {
+    use playtable::eval::Evaluator;
+    let outcome = Evaluator::new(playtable::sim::Scene::load("D").unwrap(), "D")
+        .policy("slam chain 0", |chain| {
+            Ok(if chain == 0 {
+                Box::new(Slammer(0)) as Box<dyn playtable::policy::Policy>
+            } else {
+                Box::new(playtable::policy::Noop)
+            })
+        })
+        .chains(2)
+        .jobs(2)
+        .run()
+        .unwrap();
+    let [slammed, calm] = &outcome.chains[..] else {
+        panic!("two chains")
+    };
+    let why = slammed.unstable.as_deref().expect("chain 0 blew up");
+    assert!(why.contains("unstable physics after control step"), "{why}");
+    assert!(why.contains("robot/") && why.contains("m/s"), "{why}");
+    assert!(slammed.steps[0] < 360, "{:?}", slammed.steps);
+    assert!(slammed.failure.as_deref().unwrap().contains("unstable"));
+    assert_eq!(calm.unstable, None);
+    assert_eq!(calm.steps, vec![360]);
+}
+
+/// A rollout driven into instability stops with an error naming the step and body instead
+/// of writing NaN (`null`) for every later step.
+#[test]
+fn a_rollout_that_blows_up_stops_with_the_body_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let reset = dir.path().join("reset.json");
+    // Arm joint 4 at 4.0 rad, far past its limit of 2.8973.
+    std::fs::write(
+        &reset,
+        r#"{"robot_obs": [0,0,0,0,0,0,0.08,-1.2178,1.0399,2.1198,-2.3421,4.0,1.6412,0.5534,1],
+            "scene_obs": [0,0,0,0,0,0, 0.05,-0.12,0.46,0,0,0, 0.2,-0.1,0.46,0,0,0, -0.1,-0.1,0.46,0,0,0]}"#,
+    )
+    .unwrap();
+    let actions = dir.path().join("a.jsonl");
+    std::fs::write(&actions, "[0,0,0,0,0,0,1]\n".repeat(30)).unwrap();
+    let out = dir.path().join("o.jsonl");
+    let o = playtable(&[
+        "rollout",
+        "--reset",
+        reset.to_str().unwrap(),
+        "--actions",
+        actions.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("unstable physics after control step") && e.contains("robot/"),
+        "{e}"
+    );
+    assert!(!out.exists(), "a half-written output was left");
 }

@@ -24,4 +24,7 @@ pub use contacts::{BodyRef, ContactRef, ContactSet};
 pub use error::{Result, SimError};
 pub use scene::Scene;
 pub use tasks::{Check, Task, TaskError, TaskTable, Verdict};
-pub use world::{BlockSnapshot, Finish, Lights, PlacedVisual, Snapshot, World, ROBOT_OBS_LEN};
+pub use world::{
+    BlockSnapshot, Finish, Lights, PlacedVisual, Snapshot, StabilityLimits, Unstable, World,
+    ROBOT_OBS_LEN,
+};

@@ -4,7 +4,7 @@
 
 use playtable_policy::{CameraObs, Observation, Policy};
 use playtable_sim::chains::{self, Chain, SymState};
-use playtable_sim::{Action, TaskTable, Verdict, World};
+use playtable_sim::{Action, StabilityLimits, TaskTable, Verdict, World};
 use serde::{Deserialize, Serialize};
 
 use crate::env::{Env, EnvError};
@@ -31,6 +31,10 @@ pub struct ChainResult {
     /// Why the failed subtask's check did not pass at its last step.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
+    /// When the physics blew up: the step and body ([`playtable_sim::Unstable`]); the chain
+    /// ended there, its subtask counted as failed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unstable: Option<String>,
 }
 
 /// How a chain runs besides its policy: a recording, and actions forced from a recording
@@ -68,7 +72,9 @@ pub fn run_chain(
         completed: 0,
         steps: Vec::new(),
         failure: None,
+        unstable: None,
     };
+    let limits = StabilityLimits::default();
     // Control steps since the reset, over all subtasks: the recording's clock.
     let mut t: u64 = 0;
     let mut images = env.images()?;
@@ -115,6 +121,13 @@ pub fn run_chain(
             env.step(&action);
             t += 1;
             used = step;
+            if let Err(u) = env.world.check_stable(&limits) {
+                // The chain ends here; the images are not rendered from a state that blew
+                // up (a recording's last frame is the one before).
+                last_reason = u.to_string();
+                result.unstable = Some(last_reason.clone());
+                break;
+            }
             images = env.images()?;
             match task.check.evaluate(&start, &env.world.snapshot())? {
                 Verdict::Done => {

@@ -130,10 +130,12 @@ pub struct World {
 mod build;
 mod observe;
 mod reset;
+mod stability;
 mod step;
 mod visuals;
 
 pub(crate) use build::block_box;
+pub use stability::{StabilityLimits, Unstable};
 
 impl World {
     /// Number of blocks.

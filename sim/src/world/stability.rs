@@ -1,0 +1,144 @@
+//! Blow-up detection: after every control step the world is checked for states no real play
+//! table reaches. A solver that went unstable (too stiff a scene, slamming actions) does not
+//! then score silently on NaN or on a block thrown across the room: the evaluation ends that
+//! chain (a rollout stops) with the step and the body named.
+
+use super::*;
+
+/// The thresholds of [`World::check_stable`], with their defaults. Each is far past anything
+/// the robot reaches under CALVIN's action limits (the scripted expert's 1000 chains never
+/// come within a factor of 3 of any), so only a state the physics lost hold of trips one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StabilityLimits {
+    /// Largest linear speed of any body, m/s (default 10: five times a real Panda's top
+    /// Cartesian speed; the arm moves at most 0.6 m/s under relative actions, and absolute
+    /// targets jumped across the desk every step reach 8 m/s before anything breaks).
+    pub max_speed: f32,
+    /// Largest angular speed of any body, rad/s (default 100).
+    pub max_angular_speed: f32,
+    /// How far any body may be from the robot's base, m (default 5: the desk is 2 m wide).
+    pub max_distance: f32,
+    /// How far an arm joint may be past its limit, rad (default 0.3).
+    pub max_joint_overrun: f32,
+}
+
+impl Default for StabilityLimits {
+    fn default() -> Self {
+        StabilityLimits {
+            max_speed: 10.0,
+            max_angular_speed: 100.0,
+            max_distance: 5.0,
+            max_joint_overrun: 0.3,
+        }
+    }
+}
+
+/// What went wrong, and where.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("unstable physics after control step {step}: {body} {what}")]
+pub struct Unstable {
+    /// Control steps since the world was built.
+    pub step: u64,
+    /// The body (`robot/panda_link7`, `block/red`, `desk/drawer_link`) or joint.
+    pub body: String,
+    /// What is out of bounds, with the value and the limit.
+    pub what: String,
+}
+
+impl World {
+    /// Checks the current state against `limits`: every body's pose and velocities finite,
+    /// speeds and distance from the robot's base within bounds, arm joints within their
+    /// limits plus the allowed overrun. The first problem found, in a fixed order (robot
+    /// links, desk links, blocks, distractors, then joints), is returned.
+    pub fn check_stable(&self, limits: &StabilityLimits) -> Result<(), Unstable> {
+        let base = Vector::from(self.scene.robot.base_position);
+        let fail = |body: String, what: String| Unstable {
+            step: self.steps,
+            body,
+            what,
+        };
+        let named = self
+            .robot_urdf
+            .bodies
+            .iter()
+            .map(|(l, h)| (format!("robot/{l}"), *h))
+            .chain(
+                self.desk
+                    .urdf
+                    .bodies
+                    .iter()
+                    .map(|(l, h)| (format!("desk/{l}"), *h)),
+            )
+            .chain(
+                self.blocks
+                    .iter()
+                    .zip(&self.scene.blocks)
+                    .map(|(b, c)| (format!("block/{}", c.name), b.body)),
+            )
+            .chain(
+                self.distractors
+                    .iter()
+                    .zip(&self.scene.distractors)
+                    .map(|(b, c)| (format!("distractor/{}", c.name), b.body)),
+            );
+        for (name, handle) in named {
+            let Some(b) = self.phys.bodies.get(handle) else {
+                continue;
+            };
+            let p = b.position();
+            let (v, w) = (b.linvel(), b.angvel());
+            let finite = p.translation.is_finite()
+                && p.rotation.to_array().iter().all(|x| x.is_finite())
+                && v.is_finite()
+                && w.is_finite();
+            if !finite {
+                return Err(fail(name, "has a non-finite pose or velocity".into()));
+            }
+            if v.length() > limits.max_speed {
+                return Err(fail(
+                    name,
+                    format!(
+                        "moves at {:.2} m/s (limit {} m/s)",
+                        v.length(),
+                        limits.max_speed
+                    ),
+                ));
+            }
+            if w.length() > limits.max_angular_speed {
+                return Err(fail(
+                    name,
+                    format!(
+                        "spins at {:.1} rad/s (limit {} rad/s)",
+                        w.length(),
+                        limits.max_angular_speed
+                    ),
+                ));
+            }
+            let d = (p.translation - base).length();
+            if d > limits.max_distance {
+                return Err(fail(
+                    name,
+                    format!(
+                        "is {d:.2} m from the robot's base (limit {} m)",
+                        limits.max_distance
+                    ),
+                ));
+            }
+        }
+        let q = self.robot.joint_positions(&self.phys);
+        let c = &self.scene.robot.control;
+        for (i, (name, q)) in c.arm_joints.iter().zip(q).enumerate() {
+            let over = (c.ik_lower[i] - q).max(q - c.ik_upper[i]);
+            if over > limits.max_joint_overrun {
+                return Err(fail(
+                    format!("joint {name}"),
+                    format!(
+                        "is at {q:.3} rad, {over:.3} rad past its limits [{}, {}] (allowed {})",
+                        c.ik_lower[i], c.ik_upper[i], limits.max_joint_overrun
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
