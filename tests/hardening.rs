@@ -317,7 +317,7 @@ impl playtable::policy::Policy for Slammer {
         _instruction: &str,
     ) -> playtable::sim::Action {
         self.0 += 1;
-        let far = self.0 % 2 == 0;
+        let far = self.0.is_multiple_of(2);
         playtable::sim::Action::CartesianAbs {
             position: if far {
                 [0.6, 0.4, 0.9]
@@ -325,7 +325,7 @@ impl playtable::policy::Policy for Slammer {
                 [-0.4, -0.4, 0.2]
             },
             orientation: playtable::sim::Orientation::Euler([
-                3.14,
+                std::f32::consts::PI,
                 0.0,
                 if far { -1.5 } else { 1.5 },
             ]),
