@@ -363,26 +363,27 @@ fn a_chain_that_blows_up_is_stopped_and_the_run_goes_on() {
     assert_eq!(calm.steps, vec![360]);
 }
 
-/// A rollout driven into instability stops with an error naming the step and body instead
-/// of writing NaN (`null`) for every later step.
+/// A rollout driven into instability (absolute targets jumped across the room every step)
+/// stops with an error naming the step and body instead of writing on from a broken state.
 #[test]
 fn a_rollout_that_blows_up_stops_with_the_body_named() {
     let dir = tempfile::tempdir().unwrap();
-    let reset = dir.path().join("reset.json");
-    // Arm joint 4 at 4.0 rad, far past its limit of 2.8973.
-    std::fs::write(
-        &reset,
-        r#"{"robot_obs": [0,0,0,0,0,0,0.08,-1.2178,1.0399,2.1198,-2.3421,4.0,1.6412,0.5534,1],
-            "scene_obs": [0,0,0,0,0,0, 0.05,-0.12,0.46,0,0,0, 0.2,-0.1,0.46,0,0,0, -0.1,-0.1,0.46,0,0,0]}"#,
-    )
-    .unwrap();
     let actions = dir.path().join("a.jsonl");
-    std::fs::write(&actions, "[0,0,0,0,0,0,1]\n".repeat(30)).unwrap();
+    let lines: Vec<String> = (0..30)
+        .map(|i| {
+            let (p, yaw) = if i % 2 == 0 {
+                ("0.6, 0.4, 0.9", -1.5)
+            } else {
+                ("-0.4, -0.4, 0.2", 1.5)
+            };
+            let g = if i % 4 < 2 { 1 } else { -1 };
+            format!(r#"{{"type": "cartesian_abs", "action": [{p}, 3.14, 0, {yaw}, {g}]}}"#)
+        })
+        .collect();
+    std::fs::write(&actions, lines.join("\n")).unwrap();
     let out = dir.path().join("o.jsonl");
     let o = playtable(&[
         "rollout",
-        "--reset",
-        reset.to_str().unwrap(),
         "--actions",
         actions.to_str().unwrap(),
         "--out",
@@ -395,4 +396,40 @@ fn a_rollout_that_blows_up_stops_with_the_body_named() {
         "{e}"
     );
     assert!(!out.exists(), "a half-written output was left");
+}
+
+/// A reset the simulator cannot start from (an arm joint far past its limit, which made
+/// rapier's solver produce NaN or panic) is refused, naming the element and the joint.
+#[test]
+fn a_reset_past_the_joint_limits_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let reset = dir.path().join("reset.json");
+    std::fs::write(
+        &reset,
+        r#"{"robot_obs": [0,0,0,0,0,0,0.08,-1.2178,1.0399,2.1198,-2.3421,4.0,1.6412,0.5534,1],
+            "scene_obs": [0,0,0,0,0,0, 0.05,-0.12,0.46,0,0,0, 0.2,-0.1,0.46,0,0,0, -0.1,-0.1,0.46,0,0,0]}"#,
+    )
+    .unwrap();
+    let r = reset.to_str().unwrap();
+    let actions = dir.path().join("a.jsonl");
+    std::fs::write(&actions, "[0,0,0,0,0,0,1]\n").unwrap();
+    for args in [
+        vec![
+            "rollout",
+            "--reset",
+            r,
+            "--actions",
+            actions.to_str().unwrap(),
+        ],
+        vec!["tasks", "explain", "--start", r, "--end", r],
+    ] {
+        let o = playtable(&args);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {e}");
+        assert!(
+            e.contains("element 11 (joint panda_joint5) is 4 rad, outside its limits"),
+            "{e}"
+        );
+        assert!(!e.contains("panicked"), "{e}");
+    }
 }

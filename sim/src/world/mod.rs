@@ -135,6 +135,7 @@ mod step;
 mod visuals;
 
 pub(crate) use build::block_box;
+pub use reset::{RESET_JOINT_MARGIN, RESET_MAGNITUDE, RESET_PART_MARGIN};
 pub use stability::{StabilityLimits, Unstable};
 
 impl World {

@@ -2,6 +2,13 @@
 
 use super::*;
 
+/// How far past its limits an arm joint of a reset vector may be (rad).
+pub const RESET_JOINT_MARGIN: f32 = 0.05;
+/// How far outside its range a desk part of a reset vector may be (m).
+pub const RESET_PART_MARGIN: f32 = 0.01;
+/// The largest magnitude of any number of a reset vector.
+pub const RESET_MAGNITUDE: f32 = 100.0;
+
 fn check_vector(what: &'static str, v: &[f32], len: usize) -> Result<()> {
     if v.len() != len {
         return Err(SimError::InvalidState {
@@ -25,6 +32,7 @@ impl World {
     pub fn reset_from_obs(&mut self, robot_obs: &[f32], scene_obs: &[f32]) -> Result<()> {
         check_vector("robot_obs", robot_obs, ROBOT_OBS_LEN)?;
         check_vector("scene_obs", scene_obs, scene_obs_len(self.blocks.len()))?;
+        self.check_reset_ranges(robot_obs, scene_obs)?;
         let arm: [f32; 7] = robot_obs[7..14].try_into().unwrap_or_default();
         self.robot
             .reset(&mut self.phys, arm, robot_obs[6], robot_obs[14]);
@@ -67,6 +75,53 @@ impl World {
 
     /// Where the scene's distractors stand at every reset (their declared poses, lifted as
     /// their scale needs).
+    /// Refuses reset vectors the simulator cannot start from: an arm joint more than
+    /// [`RESET_JOINT_MARGIN`] rad past its limits (rapier's joint solver fails far past them), a
+    /// desk part more than [`RESET_PART_MARGIN`] m outside its range, any number larger than
+    /// [`RESET_MAGNITUDE`] (a place in the room is metres, an angle radians).
+    fn check_reset_ranges(&self, robot_obs: &[f32], scene_obs: &[f32]) -> Result<()> {
+        let bad = |what: &'static str, message: String| SimError::InvalidState { what, message };
+        for (what, v) in [("robot_obs", robot_obs), ("scene_obs", scene_obs)] {
+            if let Some(i) = v.iter().position(|x| x.abs() > RESET_MAGNITUDE) {
+                return Err(bad(
+                    what,
+                    format!(
+                        "element {i} is {}: numbers must lie within ±{RESET_MAGNITUDE}",
+                        v[i]
+                    ),
+                ));
+            }
+        }
+        let c = &self.scene.robot.control;
+        for (k, q) in robot_obs[7..14].iter().enumerate() {
+            let (lo, hi) = (c.ik_lower[k], c.ik_upper[k]);
+            if *q < lo - RESET_JOINT_MARGIN || *q > hi + RESET_JOINT_MARGIN {
+                return Err(bad(
+                    "robot_obs",
+                    format!(
+                        "element {} (joint {}) is {q} rad, outside its limits [{lo}, {hi}]",
+                        7 + k,
+                        c.arm_joints[k]
+                    ),
+                ));
+            }
+        }
+        let names = ["door", "drawer", "button", "switch"];
+        for (k, x) in scene_obs[0..4].iter().enumerate() {
+            let [lo, hi] = self.desk.ranges[k];
+            if *x < lo - RESET_PART_MARGIN || *x > hi + RESET_PART_MARGIN {
+                return Err(bad(
+                    "scene_obs",
+                    format!(
+                        "element {k} ({}) is {x} m, outside its range [{lo}, {hi}]",
+                        names[k]
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
     pub(crate) fn distractor_poses(&self) -> Vec<(RigidBodyHandle, Pose)> {
         self.distractors
             .iter()
