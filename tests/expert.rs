@@ -18,6 +18,12 @@ fn the_expert_reproduces_its_pinned_chains() {
         .jobs(2)
         .run()
         .unwrap();
+    let list =
+        playtable::sim::chains::generate(playtable::sim::TaskTable::bundled(), pinned.len(), 0);
+    for (r, chain) in outcome.chains.iter().zip(&list) {
+        r.check(Some(chain))
+            .unwrap_or_else(|e| panic!("chain {}: {e}", r.index));
+    }
     let now: Vec<String> = outcome
         .chains
         .iter()

@@ -433,3 +433,62 @@ fn a_reset_past_the_joint_limits_is_refused() {
         assert!(!e.contains("panicked"), "{e}");
     }
 }
+
+/// Merge and resume check every chain result against the protocol: a `chains.jsonl` edited
+/// to `completed: 7` is refused by `eval merge`, an edited progress file by a resumed run.
+#[test]
+fn merge_and_resume_refuse_results_that_cannot_be_true() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    for k in 0..2 {
+        let o = playtable(&[
+            "eval",
+            "--policy",
+            "noop",
+            "--chains",
+            "2",
+            "--record",
+            "none",
+            "--shard",
+            &format!("{k}/2"),
+            "--out",
+            &out(&format!("s{k}")),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let chains = dir.path().join("s0/chains.jsonl");
+    let text = std::fs::read_to_string(&chains).unwrap();
+    assert!(text.contains(r#""completed":0"#));
+    std::fs::write(
+        &chains,
+        text.replace(r#""completed":0"#, r#""completed":7"#),
+    )
+    .unwrap();
+    let o = playtable(&["eval", "merge", &out("s0"), &out("s1"), "--out", &out("m")]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("cannot be a result of a playtable run: completed 7 of 5"),
+        "{e}"
+    );
+    // Resume: the same edit in a finished run's chains.jsonl is refused on rerun.
+    let o = playtable(&[
+        "eval",
+        "--policy",
+        "noop",
+        "--chains",
+        "2",
+        "--record",
+        "none",
+        "--shard",
+        "0/2",
+        "--out",
+        &out("s0"),
+    ]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("cannot be a result of this run: completed 7 of 5"),
+        "{e}"
+    );
+}

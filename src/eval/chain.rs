@@ -37,6 +37,54 @@ pub struct ChainResult {
     pub unstable: Option<String>,
 }
 
+impl ChainResult {
+    /// Checks that this result could have come out of [`run_chain`] (for the chain it names,
+    /// when `chain` is given): counts, steps and failure consistent with each other and with
+    /// the protocol. A result edited by hand or from another run fails with what is wrong.
+    pub fn check(&self, chain: Option<&Chain>) -> Result<(), String> {
+        let n = self.tasks.len();
+        let attempted = if self.completed < n {
+            self.completed + 1
+        } else {
+            self.completed
+        };
+        if self.completed > n {
+            return Err(format!("completed {} of {n} tasks", self.completed));
+        }
+        if self.steps.len() != attempted || self.instructions.len() != attempted {
+            return Err(format!(
+                "{} subtasks attempted but {} step counts and {} instructions",
+                attempted,
+                self.steps.len(),
+                self.instructions.len()
+            ));
+        }
+        if let Some(s) = self.steps.iter().find(|s| **s == 0 || **s > EP_LEN) {
+            return Err(format!("a subtask of {s} steps (1 to {EP_LEN})"));
+        }
+        let failed = self.completed < n;
+        if failed != self.failure.is_some() {
+            return Err(if failed {
+                "a failed chain without its failure".into()
+            } else {
+                "a finished chain with a failure".into()
+            });
+        }
+        if failed && self.unstable.is_none() && self.steps.last() != Some(&EP_LEN) {
+            return Err(format!(
+                "the failed subtask ended after {} steps, not {EP_LEN}",
+                self.steps.last().copied().unwrap_or(0)
+            ));
+        }
+        if let Some(c) = chain {
+            if c.state != self.state || c.tasks != self.tasks {
+                return Err("its state or tasks are not those of this chain".into());
+            }
+        }
+        Ok(())
+    }
+}
+
 /// How a chain runs besides its policy: a recording, and actions forced from a recording
 /// (replay). The default runs the policy alone. Cameras are rendered when the [`Env`] has a
 /// renderer.

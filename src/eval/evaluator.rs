@@ -293,7 +293,7 @@ impl<'a> Evaluator<'a> {
             .collect();
         let (mut dir, done) = match &self.out {
             Some(out) => {
-                let (d, done) = RunDir::open(out, &id, &wanted)?;
+                let (d, done) = RunDir::open(out, &id, &list, &wanted)?;
                 (Some(d), done)
             }
             None => (None, Vec::new()),

@@ -30,7 +30,25 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, EvalError> {
                 d.display()
             )));
         }
-        results.extend(read_chains(d)?);
+        let chains = read_chains(d)?;
+        for r in &chains {
+            if r.index >= id.chains {
+                return Err(EvalError::Merge(format!(
+                    "{}: chain {} is not in the run's list of {} chains",
+                    d.display(),
+                    r.index,
+                    id.chains
+                )));
+            }
+            r.check(None).map_err(|m| {
+                EvalError::Merge(format!(
+                    "{}: chain {} cannot be a result of a playtable run: {m}",
+                    d.display(),
+                    r.index
+                ))
+            })?;
+        }
+        results.extend(chains);
         reports.push(read_report(d)?);
         ids.push(id);
     }

@@ -5,6 +5,8 @@ use std::fs::File;
 use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 
+use playtable_sim::chains::Chain;
+
 use super::{ChainResult, EvalError, RunId, RunReport};
 use crate::files::write_atomically;
 
@@ -143,6 +145,7 @@ impl RunDir {
     pub(crate) fn open(
         out: &Path,
         id: &RunId,
+        list: &[Chain],
         wanted: &[usize],
     ) -> Result<(RunDir, Vec<ChainResult>), EvalError> {
         let lock = lock(out)?;
@@ -156,9 +159,26 @@ impl RunDir {
                     differences: differences.join(", "),
                 });
             }
-            done = read_json_lines(&progress_path);
+            let mut from = progress_path.clone();
+            done = read_json_lines(&from);
             if done.is_empty() {
-                done = read_json_lines(&out.join("chains.jsonl"));
+                from = out.join("chains.jsonl");
+                done = read_json_lines(&from);
+            }
+            // What a resume keeps must be a result of this run's chain list.
+            for r in &done {
+                let chain = list.get(r.index).ok_or_else(|| EvalError::BadFile {
+                    path: from.clone(),
+                    message: format!(
+                        "chain {}: not in this run's list of {} chains",
+                        r.index,
+                        list.len()
+                    ),
+                })?;
+                r.check(Some(chain)).map_err(|m| EvalError::BadFile {
+                    path: from.clone(),
+                    message: format!("chain {}: cannot be a result of this run: {m}", r.index),
+                })?;
             }
         }
         write_json(&out.join("run.json"), id)?;
