@@ -72,6 +72,24 @@ fn every_documented_problem_is_found_and_located() {
             format!("type.toml:{ts}:12: field `physics.timestep`: invalid type: string \"fast\", expected f32"),
         ),
         (
+            "camera_eye_is_target",
+            BASE.replacen(
+                "target = [-0.026242351159453392, -0.0302329882979393, 0.3920000493526459]",
+                "target = [2.871459009488717, -2.166602199425597, 2.555159848480571]",
+                1,
+            ),
+            "field `cameras.static.target`: expected a target at least 0.1 mm from `eye`".into(),
+        ),
+        (
+            "camera_up_along_view",
+            BASE.replacen(
+                "up = [0.4041403970338857, 0.22629790978217404, 0.8862616969685161]",
+                "up = [-2.897701360648170, 2.136369200627658, -2.163159799127834]",
+                1,
+            ),
+            "field `cameras.static.up`: expected an `up` that is not along the viewing direction".into(),
+        ),
+        (
             "value",
             BASE.replacen("substeps = 8", "substeps = 0", 1),
             format!(

@@ -516,6 +516,27 @@ impl Scene {
                     "expected either `link` or all of `eye`, `target`, `up`".into(),
                 );
             }
+            if let (Some(eye), Some(target), Some(up)) = (cam.eye, cam.target, cam.up) {
+                // A camera needs a direction to look in and an up that is not along it.
+                let d = [target[0] - eye[0], target[1] - eye[1], target[2] - eye[2]];
+                let len = |v: [f32; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                let cross = [
+                    d[1] * up[2] - d[2] * up[1],
+                    d[2] * up[0] - d[0] * up[2],
+                    d[0] * up[1] - d[1] * up[0],
+                ];
+                if len(d) < 1e-4 {
+                    bad(
+                        &field("target"),
+                        "expected a target at least 0.1 mm from `eye` (the camera looks from eye to target)".into(),
+                    );
+                } else if len(cross) < 1e-3 * len(d) * len(up).max(1e-9) {
+                    bad(
+                        &field("up"),
+                        "expected an `up` that is not along the viewing direction (eye to target) and not zero".into(),
+                    );
+                }
+            }
         }
         out
     }
