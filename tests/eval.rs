@@ -30,12 +30,25 @@ fn noop_scores_zero_and_random_near_zero() {
             assert!(avg <= 0.5, "random avg len {avg}");
         }
         assert_eq!(r["chains"], 4);
-        assert_eq!(
-            r["steps"].as_u64().unwrap() % 360,
-            0,
-            "failed subtasks run the full 360 steps"
-        );
         let lines = std::fs::read_to_string(out.join("chains.jsonl")).unwrap();
+        // Failed subtasks run the full 360 steps, unless the physics blew up and the chain was
+        // stopped there (random actions can: the arm has no joint speed cap yet).
+        for l in lines.lines() {
+            let c: serde_json::Value = serde_json::from_str(l).unwrap();
+            if c.get("unstable").is_none() {
+                let steps: Vec<u64> = c["steps"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|s| s.as_u64().unwrap())
+                    .collect();
+                assert_eq!(
+                    steps.last(),
+                    Some(&360),
+                    "failed subtasks run the full 360 steps"
+                );
+            }
+        }
         assert_eq!(lines.lines().count(), 4);
         let first: serde_json::Value = serde_json::from_str(lines.lines().next().unwrap()).unwrap();
         assert_eq!(first["index"], 0);

@@ -51,10 +51,12 @@ pub fn read_bytes(path: &Path, limit: u64, what: &str) -> Result<Vec<u8>> {
         path: path.to_path_buf(),
         message,
     };
-    let meta = std::fs::metadata(path).map_err(|source| SimError::Io {
+    // I/O errors say which kind of file could not be read ("cannot read action file").
+    let io = |e: std::io::Error| SimError::Input {
         path: path.to_path_buf(),
-        source,
-    })?;
+        message: format!("cannot read {what}: {e}"),
+    };
+    let meta = std::fs::metadata(path).map_err(io)?;
     if !meta.is_file() {
         return Err(bad(format!(
             "is {}, expected a regular {what}",
@@ -67,18 +69,10 @@ pub fn read_bytes(path: &Path, limit: u64, what: &str) -> Result<Vec<u8>> {
             meta.len()
         )));
     }
-    let file = std::fs::File::open(path).map_err(|source| SimError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let file = std::fs::File::open(path).map_err(io)?;
     // The file may grow while it is read: read at most one byte past the limit.
     let mut buf = Vec::with_capacity(meta.len() as usize);
-    file.take(limit + 1)
-        .read_to_end(&mut buf)
-        .map_err(|source| SimError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+    file.take(limit + 1).read_to_end(&mut buf).map_err(io)?;
     if buf.len() as u64 > limit {
         return Err(bad(format!(
             "grew past the size a {what} may have ({limit} bytes) while it was read"

@@ -5,9 +5,10 @@
 
 use super::*;
 
-/// The thresholds of [`World::check_stable`], with their defaults. Each is far past anything
-/// the robot reaches under CALVIN's action limits (the scripted expert's 1000 chains never
-/// come within a factor of 3 of any), so only a state the physics lost hold of trips one.
+/// The thresholds of [`World::check_stable`], with their defaults. The scripted expert's 1000
+/// chains trip none of them. Uniform random relative actions sometimes do (the gripper camera
+/// at 16.5 m/s in 1 of 4 chains): playtable's arm has no joint speed cap yet (CALVIN's motors
+/// have one), so such a transient is a real artifact of the simulator, and it is reported.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StabilityLimits {
     /// Largest linear speed of any body, m/s (default 10: five times a real Panda's top
