@@ -16,6 +16,14 @@ fn main() {
             std::env::set_var("XDG_RUNTIME_DIR", &dir);
         }
     }
+    // A panic inside rapier's step is caught by the world and reported as unstable physics,
+    // naming the step; its default panic message would only be noise on stderr.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if !playtable::sim::in_physics_step() {
+            default_hook(info);
+        }
+    }));
     // Everything the command made (worlds, renderers and their GPU devices, worker threads)
     // is dropped or joined inside `run`, before the process exits.
     let result = cli::Cli::parse().run();

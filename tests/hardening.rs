@@ -398,6 +398,39 @@ fn a_rollout_that_blows_up_stops_with_the_body_named() {
     assert!(!out.exists(), "a half-written output was left");
 }
 
+/// A panic inside the physics engine (a robot stood on the desk top and driven into it: rapier
+/// asserts on NaN in its joint constraints within the first step) is caught by the world and
+/// reported as unstable physics with the step, not as a panic with a backtrace.
+#[test]
+fn a_panic_inside_the_physics_engine_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("on_desk.toml");
+    let text = include_str!("../scenes/calvin_D.toml").replacen(
+        "base_position = [-0.34, -0.46, 0.24]",
+        "base_position = [0.0, 0.0, 0.45]",
+        1,
+    );
+    std::fs::write(&scene, text).unwrap();
+    let out = dir.path().join("o.jsonl");
+    let o = playtable(&[
+        "rollout",
+        "--scene",
+        scene.to_str().unwrap(),
+        "--actions",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/examples/actions/demo.jsonl"),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("unstable physics after control step") && e.contains("physics engine failed"),
+        "{e}"
+    );
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(!out.exists(), "a half-written output was left");
+}
+
 /// A reset the simulator cannot start from (an arm joint far past its limit, which made
 /// rapier's solver produce NaN or panic) is refused, naming the element and the joint.
 #[test]

@@ -255,3 +255,135 @@ fn all_problems_are_reported_not_just_the_first() {
         "{e}"
     );
 }
+
+/// URDFs whose joints do not make one tree, or make a tree whose fixed root is a moving part,
+/// are refused by name (rapier3d-urdf panicked on the first; the others built a desk or an arm
+/// that fell apart).
+#[test]
+fn urdf_structure_problems_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let desk = include_str!("../assets/calvin_table_D.urdf");
+    let arm = include_str!("../assets/panda_longer_finger.urdf");
+    let slide = r#"<parent link="base_link"/><child link="slide_link"/>"#;
+    let extra = |parent: &str, child: &str| {
+        format!(
+            r#"<joint name="extra" type="fixed"><parent link="{parent}"/><child link="{child}"/></joint></robot>"#
+        )
+    };
+    let cases = [
+        (
+            "self_parent",
+            "calvin_table_D.urdf",
+            desk.replacen(slide, r#"<parent link="slide_link"/><child link="slide_link"/>"#, 1),
+            "joint `base__slide`: link `slide_link` is its own parent; expected the links to form a tree",
+        ),
+        (
+            "two_parents",
+            "calvin_table_D.urdf",
+            desk.replacen("</robot>", &extra("plank_link", "slide_link"), 1),
+            "joints `base__slide` and `extra` both give link `slide_link` a parent; expected one parent per link",
+        ),
+        (
+            "cycle",
+            "calvin_table_D.urdf",
+            desk.replacen("</robot>", &extra("slide_link", "base_link"), 1),
+            "link `base_link` is its own ancestor (a kinematic loop through joint `extra`)",
+        ),
+        (
+            "door_carries_desk",
+            "calvin_table_D.urdf",
+            desk.replacen(slide, r#"<parent link="slide_link"/><child link="base_link"/>"#, 1),
+            "part joint `base__drawer` hangs from link `base_link`, which part joint `base__slide` moves",
+        ),
+        (
+            "arm_turned_round",
+            "panda_longer_finger.urdf",
+            arm.replacen(
+                r#"<parent link="panda_link0"/><child link="panda_link1"/>"#,
+                r#"<parent link="panda_link1"/><child link="panda_link0"/>"#,
+                1,
+            ),
+            "arm joint `panda_joint2` hangs from link `panda_link1`",
+        ),
+    ];
+    for (name, asset, urdf, want) in cases {
+        let original = if asset.starts_with("panda") {
+            arm
+        } else {
+            desk
+        };
+        assert_ne!(
+            urdf, original,
+            "{name}: the fixture must differ from the asset"
+        );
+        let file = format!("{name}.urdf");
+        std::fs::write(d.join(&file), urdf).unwrap();
+        let (code, err) = validate(d, &format!("{name}.toml"), &BASE.replacen(asset, &file, 1));
+        assert_eq!(code, Some(1), "{name}: {err}");
+        assert!(err.contains(want), "{name}: expected `{want}` in:\n{err}");
+        assert!(!err.contains("panicked"), "{name}: {err}");
+    }
+}
+
+/// Bounds that keep every accepted scene cheap to check and to run.
+#[test]
+fn physics_and_block_counts_are_bounded() {
+    let dir = tempfile::tempdir().unwrap();
+    let (code, err) = validate(
+        dir.path(),
+        "iterations.toml",
+        &BASE.replacen("solver_iterations = 4", "solver_iterations = 100000000", 1),
+    );
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("field `physics.solver_iterations`: expected 1..=100, got 100000000"),
+        "{err}"
+    );
+    let block =
+        "\n[[blocks]]\nname = \"b{i}\"\nurdf = \"block_small.urdf\"\ncolor = [0.5, 0.5, 0.5]\n";
+    let many: String = (0..17)
+        .map(|i| block.replace("{i}", &i.to_string()))
+        .collect();
+    let text = BASE.replacen(
+        "\n[surfaces.table]",
+        &format!("{many}\n[surfaces.table]"),
+        1,
+    );
+    let (code, err) = validate(dir.path(), "blocks.toml", &text);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("field `blocks`: expected at most 16 [[blocks]] entries, got 20"),
+        "{err}"
+    );
+}
+
+/// Loading a scene does not build a world, so a layout problem is found when the world is
+/// built: every command that runs the scene still refuses it, by field.
+#[test]
+fn a_layout_problem_stops_every_command_that_builds_the_world() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("inside.toml");
+    let text = BASE.replacen(
+        "base_position = [-0.34, -0.46, 0.24]",
+        "base_position = [0.1, -0.1, 0.40]",
+        1,
+    );
+    assert_ne!(text, BASE);
+    std::fs::write(&path, &text).unwrap();
+    let scene = path.to_str().unwrap();
+    let out = dir.path().join("out.jsonl");
+    let o = playtable(&[
+        "rollout",
+        "--scene",
+        scene,
+        "--actions",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/examples/actions/demo.jsonl"),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("field `robot.base_position`"), "{err}");
+    assert!(!out.exists(), "no output from a scene that cannot run");
+}

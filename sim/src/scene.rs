@@ -16,6 +16,12 @@ pub const SCALE_MIN: f32 = 0.5;
 pub const SCALE_MAX: f32 = 1.5;
 /// Most distractors a scene (or one variation) may add.
 pub const MAX_DISTRACTORS: usize = 8;
+/// The most `[[blocks]]` a scene may have: CALVIN's desks have three; each is a dynamic body
+/// in every contact query and six numbers of `scene_obs`.
+pub const MAX_BLOCKS: usize = 16;
+/// The most solver iterations per physics step: rapier's default is 4 and CALVIN's scenes use
+/// 4; past this the cost of a step grows without a gain in accuracy.
+pub const MAX_SOLVER_ITERATIONS: usize = 100;
 
 /// A parsed and validated scene.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -503,11 +509,16 @@ impl Scene {
         Scene::parse(&text, SceneSource::File(path.to_path_buf()), "")
     }
 
-    /// Parses and validates scene text.
-    /// Parses and validates scene text, with every check of `playtable validate` (assets,
-    /// URDFs, names, geometry); fails listing every problem found.
+    /// Parses and validates scene text: syntax, values, assets, URDFs and the names the
+    /// scene uses; fails listing every problem found. The layout's geometry needs a world:
+    /// `World::new` checks it (and `playtable validate` does all of it).
     pub fn parse(text: &str, source: SceneSource, bundled_name: &str) -> Result<Scene> {
-        match crate::validate::check_text(text, source, bundled_name, true) {
+        match crate::validate::check_text(
+            text,
+            source,
+            bundled_name,
+            crate::validate::Depth::Assets,
+        ) {
             (Some(scene), problems) if problems.is_empty() => Ok(scene),
             (_, problems) => Err(SimError::SceneInvalid(problems)),
         }

@@ -74,6 +74,7 @@ pub fn parse(path: &Path, text: &str) -> Result<urdf_rs::Robot> {
         message: format!("cannot parse URDF: {e}"),
     })?;
     check_numbers(path, &robot)?;
+    check_tree(path, &robot)?;
     for link in &robot.links {
         let geoms = link
             .collision
@@ -94,6 +95,152 @@ pub fn parse(path: &Path, text: &str) -> Result<urdf_rs::Robot> {
         }
     }
     Ok(robot)
+}
+
+/// Refuses joints that do not make the links one tree: a link that is its own parent, a link
+/// with two parents, a loop, or links that hang from nothing. rapier3d-urdf panics on the first
+/// and silently builds a collapsing mechanism from the others.
+fn check_tree(path: &Path, robot: &urdf_rs::Robot) -> Result<()> {
+    let bad = |message: String| SimError::Urdf {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut parent_of: BTreeMap<&str, (&str, &str)> = BTreeMap::new();
+    for j in &robot.joints {
+        let (parent, child) = (j.parent.link.as_str(), j.child.link.as_str());
+        if parent == child {
+            return Err(bad(format!(
+                "joint `{}`: link `{child}` is its own parent; expected the links to form a tree",
+                j.name
+            )));
+        }
+        if let Some((other, _)) = parent_of.insert(child, (j.name.as_str(), parent)) {
+            return Err(bad(format!(
+                "joints `{other}` and `{}` both give link `{child}` a parent; expected one parent per link",
+                j.name
+            )));
+        }
+    }
+    // With at most one parent each, every link's chain of parents either ends at a root or
+    // comes back on itself.
+    for link in &robot.links {
+        let mut at = link.name.as_str();
+        for _ in 0..=robot.links.len() {
+            match parent_of.get(at) {
+                Some((_, parent)) => at = parent,
+                None => break,
+            }
+            if at == link.name {
+                return Err(bad(format!(
+                    "link `{}` is its own ancestor (a kinematic loop through joint `{}`); expected the links to form a tree",
+                    link.name, parent_of[at].0
+                )));
+            }
+        }
+    }
+    let roots: Vec<&str> = robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|l| !parent_of.contains_key(l))
+        .collect();
+    if roots.len() != 1 {
+        return Err(bad(format!(
+            "{} links have no parent ({}); expected exactly one root link",
+            roots.len(),
+            roots.join(", ")
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses a desk whose moving parts carry one another: each named part joint must hang from
+/// links that no other part joint moves. A joint turned around (`slide_link` the parent of
+/// `base_link`) still makes a tree, but the fixed root is then the door and the desk itself
+/// rides on the door's joint and falls.
+pub fn check_parts_independent<'a>(
+    path: &Path,
+    robot: &'a urdf_rs::Robot,
+    parts: &[&str],
+) -> Result<()> {
+    let parent_of: BTreeMap<&str, &str> = robot
+        .joints
+        .iter()
+        .map(|j| (j.child.link.as_str(), j.parent.link.as_str()))
+        .collect();
+    // Whether `link` is `ancestor` or hangs below it (the links form a tree: `check_tree`).
+    let below = |mut link: &'a str, ancestor: &str| loop {
+        if link == ancestor {
+            return true;
+        }
+        match parent_of.get(link) {
+            Some(p) => link = p,
+            None => return false,
+        }
+    };
+    let joint = |name: &str| robot.joints.iter().find(|j| j.name == name);
+    for &a in parts {
+        let Some(ja) = joint(a) else { continue };
+        for &b in parts {
+            let Some(jb) = joint(b) else { continue };
+            if a != b && below(&jb.parent.link, &ja.child.link) {
+                return Err(SimError::Urdf {
+                    path: path.to_path_buf(),
+                    message: format!(
+                        "part joint `{b}` hangs from link `{}`, which part joint `{a}` moves; expected every part to hang from the desk's fixed links",
+                        ja.child.link
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Refuses an arm whose joints do not run in order from the robot's fixed root link: the
+/// first hangs from the root and each next one below the previous one's child. Turned around,
+/// the root is a moving link and the base rides on the arm.
+pub fn check_arm_chain(path: &Path, robot: &urdf_rs::Robot, arm: &[String]) -> Result<()> {
+    let parent_of: BTreeMap<&str, &str> = robot
+        .joints
+        .iter()
+        .map(|j| (j.child.link.as_str(), j.parent.link.as_str()))
+        .collect();
+    let mut above: Option<&str> = None;
+    for name in arm {
+        let Some(j) = robot.joints.iter().find(|j| &j.name == name) else {
+            // A missing joint is named where the arm is built.
+            return Ok(());
+        };
+        let mut link = j.parent.link.as_str();
+        let ok = loop {
+            match (above, parent_of.get(link)) {
+                (Some(a), _) if link == a => break true,
+                (None, None) => break true,
+                (_, Some(p)) => link = p,
+                (Some(_), None) => break false,
+            }
+            if above.is_none() {
+                // The first arm joint must hang from the root itself.
+                break false;
+            }
+        };
+        if !ok {
+            let expected = match above {
+                Some(a) => format!("below link `{a}`, the previous arm joint's child"),
+                None => "from the root link".to_string(),
+            };
+            return Err(SimError::Urdf {
+                path: path.to_path_buf(),
+                message: format!(
+                    "arm joint `{name}` hangs from link `{}`; expected it to hang {expected}",
+                    j.parent.link
+                ),
+            });
+        }
+        above = Some(j.child.link.as_str());
+    }
+    Ok(())
 }
 
 /// Refuses numbers the physics cannot take (they become NaN or trip its assertions) and joints

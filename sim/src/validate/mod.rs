@@ -248,13 +248,25 @@ const TOP_LEVEL: [&str; 12] = [
     "variation",
 ];
 
-/// Parses and checks scene text; the scene when it is usable, and every problem found.
-/// `deep` also loads the assets, builds the world and checks the layout's geometry.
+/// How far `check_text` goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Depth {
+    /// Syntax and values only.
+    Values,
+    /// Also the assets, their URDFs and the joint and link names the scene uses: everything
+    /// a scene needs to load, without building a world.
+    Assets,
+    /// Also builds the world and checks the layout's geometry (`playtable validate`).
+    Geometry,
+}
+
+/// Parses and checks scene text to `depth`; the scene when it is usable, and every problem
+/// found.
 pub fn check_text(
     text: &str,
     source: SceneSource,
     bundled_name: &str,
-    deep: bool,
+    depth: Depth,
 ) -> (Option<Scene>, Vec<Problem>) {
     let path = source.display_path(bundled_name);
     let mut p = Problems {
@@ -330,17 +342,18 @@ pub fn check_text(
     for (field, message) in scene.value_problems() {
         p.add(&field, message);
     }
-    if !p.list.is_empty() || !deep {
+    if !p.list.is_empty() || depth == Depth::Values {
         let ok = p.list.is_empty();
         return (ok.then_some(scene), p.list);
     }
-    deep_checks(&scene, &mut p);
+    deep_checks(&scene, depth, &mut p);
     let ok = p.list.is_empty();
     (ok.then_some(scene), p.list)
 }
 
-/// Assets, URDFs, names and geometry: the checks that need the world built.
-fn deep_checks(scene: &Scene, p: &mut Problems<'_>) {
+/// Assets, URDFs and names, then (at `Depth::Geometry`) the geometry, which needs the world
+/// built.
+fn deep_checks(scene: &Scene, depth: Depth, p: &mut Problems<'_>) {
     let mut assets = vec![
         ("robot.urdf".to_string(), scene.robot.urdf.clone()),
         ("desk.urdf".to_string(), scene.desk.urdf.clone()),
@@ -396,10 +409,10 @@ fn deep_checks(scene: &Scene, p: &mut Problems<'_>) {
         return;
     }
     names_exist(scene, &parsed[0], &parsed[1], p);
-    if !p.list.is_empty() {
+    if !p.list.is_empty() || depth != Depth::Geometry {
         return;
     }
-    let world = match crate::World::new(scene) {
+    let world = match crate::World::new_unchecked(scene) {
         Ok(w) => w,
         Err(e) => {
             let text = e.to_string();
@@ -519,7 +532,15 @@ pub fn check(spec: &str) -> Vec<Problem> {
     let path = Path::new(spec);
     if path.extension().is_some_and(|e| e == "toml") || path.exists() {
         return match crate::input::read_text(path, crate::input::limits::SCENE, "scene file") {
-            Ok(text) => check_text(&text, SceneSource::File(path.to_path_buf()), "", true).1,
+            Ok(text) => {
+                check_text(
+                    &text,
+                    SceneSource::File(path.to_path_buf()),
+                    "",
+                    Depth::Geometry,
+                )
+                .1
+            }
             Err(e) => vec![Problem {
                 path: path.to_path_buf(),
                 line: None,
@@ -530,7 +551,7 @@ pub fn check(spec: &str) -> Vec<Problem> {
         };
     }
     match crate::bundled::scene(spec) {
-        Some((file, text)) => check_text(text, SceneSource::Bundled, file, true).1,
+        Some((file, text)) => check_text(text, SceneSource::Bundled, file, Depth::Geometry).1,
         None => vec![Problem {
             path: path.to_path_buf(),
             line: None,

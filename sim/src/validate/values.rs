@@ -393,8 +393,14 @@ impl Scene {
         if !(p.length_unit.is_finite() && p.length_unit > 0.0) {
             bad("physics.length_unit", "expected a positive number".into());
         }
-        if p.solver_iterations == 0 {
-            bad("physics.solver_iterations", "expected at least 1".into());
+        if p.solver_iterations == 0 || p.solver_iterations > MAX_SOLVER_ITERATIONS {
+            bad(
+                "physics.solver_iterations",
+                format!(
+                    "expected 1..={MAX_SOLVER_ITERATIONS}, got {}",
+                    p.solver_iterations
+                ),
+            );
         }
         if !(p.contact_distance.is_finite() && p.contact_distance >= 0.0) {
             bad(
@@ -453,6 +459,15 @@ impl Scene {
                     format!("expected a size factor in {SCALE_MIN}-{SCALE_MAX}, got {s}"),
                 );
             }
+        }
+        if self.blocks.len() > MAX_BLOCKS {
+            bad(
+                "blocks",
+                format!(
+                    "expected at most {MAX_BLOCKS} [[blocks]] entries, got {}",
+                    self.blocks.len()
+                ),
+            );
         }
         if self.distractors.len() > MAX_DISTRACTORS {
             bad(

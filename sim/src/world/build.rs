@@ -54,7 +54,33 @@ impl World {
     /// contact and solver state across resets, so a chain reset from CALVIN's vectors
     /// evolves differently after this layout than straight after construction (measured: 12
     /// of the expert's first 24 chains changed without it). Every chain starts from here.
+    ///
+    /// Fails with every problem of the layout's geometry (`World::layout_problems`): a
+    /// scene loads without building a world, so this is where those are found outside
+    /// `playtable validate`.
     pub fn new(scene: &Scene) -> Result<World> {
+        let world = World::new_unchecked(scene)?;
+        let problems: Vec<crate::validate::Problem> = world
+            .layout_problems()
+            .into_iter()
+            .map(|(field, message)| crate::validate::Problem {
+                path: scene.path(),
+                line: None,
+                column: None,
+                field,
+                message,
+            })
+            .collect();
+        if problems.is_empty() {
+            Ok(world)
+        } else {
+            Err(SimError::SceneInvalid(problems))
+        }
+    }
+
+    /// `World::new` without the layout's geometry checked: validation builds the world this
+    /// way to list those problems itself, with their lines.
+    pub(crate) fn new_unchecked(scene: &Scene) -> Result<World> {
         let mut phys = PhysicsWorld::new();
         let p = &scene.physics;
         phys.gravity = Vector::from(p.gravity);
@@ -95,6 +121,7 @@ impl World {
         let r = &scene.robot;
         let (rpath, rtext) = scene.read_asset(&r.urdf)?;
         let rdesc = urdf::parse(&rpath, &rtext)?;
+        urdf::check_arm_chain(&rpath, &rdesc, &r.control.arm_joints)?;
         let base = Pose::from_parts(
             Vector::from(r.base_position),
             quat_from_euler([0.0, 0.0, r.base_yaw]),
@@ -142,6 +169,17 @@ impl World {
         let d = &scene.desk;
         let (dpath, dtext) = scene.read_asset(&d.urdf)?;
         let ddesc = urdf::parse(&dpath, &dtext)?;
+        let parts = &d.parts;
+        urdf::check_parts_independent(
+            &dpath,
+            &ddesc,
+            &[
+                &parts.door_joint,
+                &parts.drawer_joint,
+                &parts.button_joint,
+                &parts.switch_joint,
+            ],
+        )?;
         let desk_urdf = urdf::insert(
             &dpath,
             &ddesc,
@@ -161,7 +199,6 @@ impl World {
                 );
             }
         }
-        let parts = &d.parts;
         let range = |name: &str| -> Result<[f32; 2]> {
             let j = ddesc
                 .joints
@@ -293,6 +330,7 @@ impl World {
             },
             owners,
             steps: 0,
+            engine_failure: None,
         };
         world.reset_random(0)?;
         Ok(world)

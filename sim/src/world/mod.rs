@@ -125,6 +125,9 @@ pub struct World {
     pub(crate) lights: Lights,
     pub(crate) owners: HashMap<ColliderHandle, ContactRef>,
     pub(crate) steps: u64,
+    /// The physics engine's own failure (a panic inside rapier, caught), after which the
+    /// world no longer steps; `check_stable` reports it.
+    pub(crate) engine_failure: Option<String>,
 }
 
 mod build;
@@ -137,6 +140,7 @@ mod visuals;
 pub(crate) use build::block_box;
 pub use reset::{RESET_JOINT_MARGIN, RESET_MAGNITUDE, RESET_PART_MARGIN};
 pub use stability::{StabilityLimits, Unstable};
+pub use step::in_physics_step;
 
 impl World {
     /// Number of blocks.

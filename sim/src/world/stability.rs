@@ -58,6 +58,12 @@ impl World {
             body,
             what,
         };
+        if let Some(message) = &self.engine_failure {
+            return Err(fail(
+                "physics engine".into(),
+                format!("failed (rapier: {message}); the world stopped there"),
+            ));
+        }
         let named = self
             .robot_urdf
             .bodies

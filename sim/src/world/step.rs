@@ -1,16 +1,69 @@
 //! One control step: the controller, the physics substeps, the light logic.
 
+use std::cell::Cell;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
 use super::*;
+
+thread_local! {
+    static IN_PHYSICS_STEP: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Whether this thread is inside rapier's step right now. A program's panic hook can stay
+/// quiet then: a panic there is caught and reported by `World::check_stable` as an unstable
+/// state (the CLI does this).
+pub fn in_physics_step() -> bool {
+    IN_PHYSICS_STEP.with(Cell::get)
+}
 
 impl World {
     /// One 30 Hz control step: controller, `substeps` physics steps, then the light logic.
+    ///
+    /// A state gone non-finite stops the physics where it is, and so does a panic inside
+    /// rapier (it asserts on NaN in its joint constraints, which a robot driven hard into the
+    /// desk reaches within one step): the world stops stepping and `check_stable` says why.
     pub fn step(&mut self, action: &Action) {
+        if self.engine_failure.is_some() {
+            self.steps += 1;
+            return;
+        }
         self.robot.apply(&mut self.phys, action);
         for _ in 0..self.scene.physics.substeps {
-            self.phys.step();
+            if !self.bodies_finite() {
+                break;
+            }
+            IN_PHYSICS_STEP.with(|f| f.set(true));
+            let stepped = catch_unwind(AssertUnwindSafe(|| self.phys.step()));
+            IN_PHYSICS_STEP.with(|f| f.set(false));
+            if let Err(panic) = stepped {
+                let message = panic
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_else(|| "unknown failure".into());
+                self.engine_failure = Some(message);
+                break;
+            }
         }
         self.update_lights();
         self.steps += 1;
+    }
+
+    /// Whether every body's pose and velocity, and every articulation's joint coordinates
+    /// and velocities, are finite numbers.
+    pub(crate) fn bodies_finite(&self) -> bool {
+        let bodies = self.phys.bodies.iter().all(|(_, b)| {
+            b.position().translation.is_finite()
+                && b.position().rotation.is_finite()
+                && b.linvel().is_finite()
+                && b.angvel().is_finite()
+        });
+        let joints = self.phys.multibody_joints.multibodies().all(|m| {
+            m.generalized_velocity().iter().all(|v| v.is_finite())
+                && m.links()
+                    .all(|l| l.joint().coords().iter().all(|c| c.is_finite()))
+        });
+        bodies && joints
     }
 
     pub(crate) fn update_lights(&mut self) {
