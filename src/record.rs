@@ -264,10 +264,18 @@ impl Recorder {
         Ok(rec)
     }
 
-    fn mcap(&self, e: impl std::fmt::Display) -> RecordError {
+    /// An MCAP writer error, with its causes: mcap's own text for an I/O failure does not
+    /// say which (`No space left on device` is the source's).
+    fn mcap(&self, e: impl std::error::Error) -> RecordError {
+        let mut message = e.to_string();
+        let mut source = e.source();
+        while let Some(s) = source {
+            message.push_str(&format!(": {s}"));
+            source = s.source();
+        }
         RecordError::Mcap {
             path: self.tmp.clone(),
-            message: e.to_string(),
+            message,
         }
     }
 

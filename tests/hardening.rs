@@ -525,3 +525,105 @@ fn merge_and_resume_refuse_results_that_cannot_be_true() {
         "{e}"
     );
 }
+
+/// Item 10's smaller messages: a named cause for a bogus `WGPU_BACKEND`, action-file errors
+/// in the file's terms (no serde internals, the file's line), start states no chain can have
+/// refused when the list is read.
+#[test]
+fn messages_name_the_cause_in_the_users_terms() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = common::playtable_env(
+        &["render", "--out", dir.path().join("r").to_str().unwrap()],
+        &[("WGPU_BACKEND", "bogus")],
+    );
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("WGPU_BACKEND=bogus names `bogus`, which wgpu does not know"),
+        "{e}"
+    );
+    assert!(!e.contains("apt-get"), "not a missing driver: {e}");
+
+    let actions = dir.path().join("a.jsonl");
+    let cases = [
+        ("[0, 0, 0, 0, 0, 0, \"x\"]", "line 3: invalid action: the array's element 6 is \"x\": expected a number"),
+        (r#"{"type": 3, "action": []}"#, "line 3: invalid action: \"type\" is 3: expected a string"),
+        (r#"{"type": "joint_abs", "action": [1], "speed": 2}"#, "line 3: invalid action: unknown key `speed`"),
+        ("[0, 0, 0", "line 3: invalid action: expected a JSON array of 7 numbers or {\"type\": ..., \"action\": [...]}: not valid JSON (EOF while parsing a list at column 8)"),
+    ];
+    for (line, want) in cases {
+        std::fs::write(
+            &actions,
+            format!("[0, 0, 0, 0, 0, 0, 1]\n[0, 0, 0, 0, 0, 0, 1]\n{line}\n"),
+        )
+        .unwrap();
+        let o = playtable(&[
+            "rollout",
+            "--actions",
+            actions.to_str().unwrap(),
+            "--out",
+            dir.path().join("o.jsonl").to_str().unwrap(),
+        ]);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{e}");
+        assert!(e.contains(want), "expected `{want}` in {e}");
+        assert!(
+            !e.contains("untagged") && !e.contains("line 1 column"),
+            "{e}"
+        );
+    }
+
+    let state = r#"{"led": 0, "lightbulb": 0, "slider": "right", "drawer": "closed", "red_block": "stacked_top", "blue_block": "slider_right", "pink_block": "slider_left", "grasped": 0}"#;
+    let file = dir.path().join("seq.json");
+    std::fs::write(&file, format!(r#"[[{state}, ["open_drawer"]]]"#)).unwrap();
+    let out = dir.path().join("run");
+    let o = playtable(&[
+        "eval",
+        "--policy",
+        "noop",
+        "--record",
+        "none",
+        "--sequences",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("seq.json: chain 0: red_block is `stacked_top`: a chain starts with every block at `table`, `slider_left` or `slider_right`"),
+        "{e}"
+    );
+    assert!(!e.contains("StackedTop"), "{e}");
+}
+
+/// `--record all` on a folder whose chains were scored without recordings records them (each
+/// re-run must reproduce its score) instead of doing nothing.
+#[test]
+fn record_all_on_a_finished_folder_records_its_chains() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let run = |record: &str| {
+        playtable(&[
+            "eval",
+            "--policy",
+            "scripted",
+            "--chains",
+            "2",
+            "--record",
+            record,
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    common::ok(&run("none"));
+    let chains = std::fs::read(out.join("chains.jsonl")).unwrap();
+    assert!(!out.join("recordings").exists());
+    common::ok(&run("all"));
+    for i in 0..2 {
+        let rec = out.join(format!("recordings/chain_{i:04}.mcap"));
+        assert!(rec.is_file(), "{} missing", rec.display());
+        common::ok(&playtable(&["replay", rec.to_str().unwrap(), "--verify"]));
+    }
+    assert_eq!(std::fs::read(out.join("chains.jsonl")).unwrap(), chains);
+}

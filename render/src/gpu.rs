@@ -93,6 +93,38 @@ pub struct Renderer {
     lighting: Lighting,
 }
 
+/// The names `WGPU_BACKEND` may list (comma-separated), as wgpu reads them.
+const BACKEND_NAMES: [&str; 11] = [
+    "vulkan", "vk", "dx12", "d3d12", "metal", "mtl", "opengl", "gles", "gl", "webgpu", "noop",
+];
+
+/// wgpu skips a `WGPU_BACKEND` name it does not know with a log line nobody sees, and then
+/// finds no adapter; name the variable as the cause instead.
+fn check_backend_env() -> Result<(), RenderError> {
+    let Some(value) = std::env::var_os("WGPU_BACKEND") else {
+        return Ok(());
+    };
+    let value = value.to_string_lossy();
+    let unknown: Vec<&str> = value
+        .split(',')
+        .map(str::trim)
+        .filter(|b| !BACKEND_NAMES.contains(&b.to_lowercase().as_str()))
+        .collect();
+    if unknown.is_empty() {
+        Ok(())
+    } else {
+        Err(RenderError::BackendEnv(format!(
+            "WGPU_BACKEND={value} names {}, which wgpu does not know: expected a comma-separated list of {}, or leave it unset",
+            unknown
+                .iter()
+                .map(|b| format!("`{b}`"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            BACKEND_NAMES.join(", ")
+        )))
+    }
+}
+
 fn align(n: u32, to: u32) -> u32 {
     n.div_ceil(to) * to
 }
@@ -100,6 +132,7 @@ fn align(n: u32, to: u32) -> u32 {
 impl Renderer {
     /// Opens the best adapter wgpu finds (`WGPU_BACKEND=vulkan|gl` forces a backend).
     pub fn new() -> Result<Renderer, RenderError> {
+        check_backend_env()?;
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {

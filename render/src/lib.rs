@@ -22,6 +22,9 @@ pub enum RenderError {
          `apt-get install libegl1 libgl1-mesa-dri` (GL); `scripts/setup.sh` does this"
     )]
     NoAdapter(String),
+    /// `WGPU_BACKEND` names a backend wgpu does not know.
+    #[error("{0}")]
+    BackendEnv(String),
     /// The adapter refused to create a device.
     #[error("cannot create a device on {adapter}: {message}")]
     Device {

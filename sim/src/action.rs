@@ -42,18 +42,6 @@ pub enum Action {
     JointAbs([f32; 8]),
 }
 
-/// The JSON wire form: a bare array of 7 (relative) or `{"type": ..., "action": [...]}`.
-#[derive(Deserialize)]
-#[serde(untagged)]
-enum Wire {
-    Bare(Vec<f64>),
-    Tagged {
-        #[serde(rename = "type")]
-        kind: String,
-        action: Vec<f64>,
-    },
-}
-
 impl Action {
     /// A zero relative action with the gripper open.
     pub fn hold() -> Action {
@@ -133,14 +121,61 @@ impl Action {
 
     /// Parses one JSON action (an action-file line).
     pub fn from_json(text: &str) -> Result<Action> {
-        let wire: Wire = serde_json::from_str(text).map_err(|e| {
-            SimError::InvalidAction(format!(
-                "expected a JSON array of 7 numbers or {{\"type\": ..., \"action\": [...]}} ({e})"
+        use serde_json::Value;
+        const FORMS: &str =
+            "expected a JSON array of 7 numbers or {\"type\": ..., \"action\": [...]}";
+        let bad = |m: String| SimError::InvalidAction(m);
+        let value: Value = serde_json::from_str(text).map_err(|e| {
+            // The line is the file's (the caller names it); serde's "line 1" is not.
+            let full = e.to_string();
+            let at = format!(" at line {} column {}", e.line(), e.column());
+            let message = full.strip_suffix(&at).unwrap_or(&full);
+            bad(format!(
+                "{FORMS}: not valid JSON ({message} at column {})",
+                e.column()
             ))
         })?;
-        match wire {
-            Wire::Bare(v) => Action::from_parts("cartesian_rel", &v),
-            Wire::Tagged { kind, action } => Action::from_parts(&kind, &action),
+        let numbers = |v: &[Value], what: &str| -> Result<Vec<f64>> {
+            v.iter()
+                .enumerate()
+                .map(|(i, x)| {
+                    x.as_f64().ok_or_else(|| {
+                        bad(format!(
+                            "{what} element {i} is {}: expected a number",
+                            shown(x)
+                        ))
+                    })
+                })
+                .collect()
+        };
+        match value {
+            Value::Array(v) => Action::from_parts("cartesian_rel", &numbers(&v, "the array's")?),
+            Value::Object(map) => {
+                if let Some(k) = map.keys().find(|k| *k != "type" && *k != "action") {
+                    return Err(bad(format!(
+                        "unknown key `{k}`: expected only \"type\" and \"action\""
+                    )));
+                }
+                let kind = match map.get("type") {
+                    Some(Value::String(k)) => k.as_str(),
+                    Some(other) => {
+                        return Err(bad(format!(
+                            "\"type\" is {}: expected a string",
+                            shown(other)
+                        )))
+                    }
+                    None => return Err(bad(format!("{FORMS}: the object has no \"type\""))),
+                };
+                match map.get("action") {
+                    Some(Value::Array(v)) => Action::from_parts(kind, &numbers(v, "\"action\"")?),
+                    Some(other) => Err(bad(format!(
+                        "\"action\" is {}: expected an array of numbers",
+                        shown(other)
+                    ))),
+                    None => Err(bad(format!("{FORMS}: the object has no \"action\""))),
+                }
+            }
+            other => Err(bad(format!("{FORMS}, got {}", shown(&other)))),
         }
     }
 
@@ -151,6 +186,15 @@ impl Action {
             Action::CartesianAbs { gripper, .. } => *gripper,
             Action::JointRel(a) | Action::JointAbs(a) => a[7],
         }
+    }
+}
+
+/// A JSON value for a message, cut to a readable length.
+fn shown(v: &serde_json::Value) -> String {
+    let text = v.to_string();
+    match text.char_indices().nth(40) {
+        Some((at, _)) => format!("{}...", &text[..at]),
+        None => text,
     }
 }
 

@@ -31,6 +31,21 @@ pub enum Place {
     Drawer,
 }
 
+impl std::fmt::Display for Place {
+    /// The name the chain files use (`stacked_top`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Place::Table => "table",
+            Place::SliderRight => "slider_right",
+            Place::SliderLeft => "slider_left",
+            Place::Grasped => "grasped",
+            Place::StackedTop => "stacked_top",
+            Place::StackedBottom => "stacked_bottom",
+            Place::Drawer => "drawer",
+        })
+    }
+}
+
 /// Where the sliding door is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -466,7 +481,11 @@ pub fn reset_vectors(world: &World, state: &SymState) -> Result<([f32; 15], Vec<
                     _ => slots[1],
                 }
             }
-            other => return Err(format!("a chain cannot start with a block {other:?}")),
+            other => {
+                return Err(format!(
+                    "block {i} is `{other}` in the chain's start state: expected `table`, `slider_left` or `slider_right`"
+                ))
+            }
         };
         let yaw = rng.gen_range(
             std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_8
@@ -490,6 +509,21 @@ pub fn parse_sequences(text: &str, table: &TaskTable) -> Result<Vec<Chain>, Stri
             if table.get(t).is_none() {
                 return Err(format!("chain {i}: unknown task `{t}`"));
             }
+        }
+        // Evaluation resets put blocks only on the desk top or a shelf compartment
+        // (CALVIN's lists do the same); refuse others here rather than at the chain's turn.
+        for (color, place) in COLORS.iter().zip(state.blocks()) {
+            if !matches!(place, Place::Table | Place::SliderLeft | Place::SliderRight) {
+                return Err(format!(
+                    "chain {i}: {color}_block is `{place}`: a chain starts with every block at `table`, `slider_left` or `slider_right`"
+                ));
+            }
+        }
+        if state.led > 1 || state.lightbulb > 1 || state.grasped != 0 {
+            return Err(format!(
+                "chain {i}: expected `led` and `lightbulb` 0 or 1 and `grasped` 0 in the start state, got {}, {} and {}",
+                state.led, state.lightbulb, state.grasped
+            ));
         }
         out.push(Chain { state, tasks });
     }

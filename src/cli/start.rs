@@ -35,7 +35,12 @@ pub fn load_world(spec: &str) -> Result<World> {
 /// Loads a scene and builds its environment, with a renderer when `render`.
 pub fn load_env(spec: &str, render: bool) -> Result<Env> {
     let scene = load_scene(spec)?;
-    Env::new(&scene, render).with_context(|| format!("building scene `{spec}`"))
+    let what = if render {
+        format!("building scene `{spec}` and opening the renderer")
+    } else {
+        format!("building scene `{spec}`")
+    };
+    Env::new(&scene, render).with_context(|| what)
 }
 
 pub fn reset_world(world: &mut World, reset: Option<&Path>, seed: u64) -> Result<()> {

@@ -373,12 +373,6 @@ impl<'a> Evaluator<'a> {
         outcome?;
         let wall = started.elapsed().as_secs_f64();
         results.sort_by_key(|r| r.index);
-        if let Some(d) = &dir {
-            d.finish_chains(&results)?;
-            if record == RecordMode::Failures {
-                job.record_failures(d.path(), &results)?;
-            }
-        }
         let report = RunReport::new(
             &id,
             score(&results),
@@ -388,7 +382,23 @@ impl<'a> Evaluator<'a> {
             self.scene.control_period(),
         );
         if let Some(d) = &dir {
+            // The scores are saved before any recording is made again: a recording that
+            // fails (a full disk) leaves a complete results.json behind its error.
+            d.finish_chains(&results)?;
             d.finish_report(&report)?;
+            match record {
+                RecordMode::Failures => {
+                    let failed = results
+                        .iter()
+                        .filter(|r| r.completed < r.tasks.len())
+                        .take(self.max_recordings);
+                    job.record_again(d.path(), failed)?;
+                }
+                // Chains a resumed run found done were scored without a recording (an
+                // earlier `--record none` or `failures`): record them now.
+                RecordMode::All => job.record_again(d.path(), results.iter())?,
+                RecordMode::None => {}
+            }
         }
         // Renderers (GPU devices) go before the workers' results are handed back, on this
         // thread: nothing of the GPU stack outlives the evaluation.
@@ -578,21 +588,22 @@ impl ChainJob<'_, '_> {
         )?)
     }
 
-    /// Re-runs the first `max_recordings` failed chains (by index) with cameras and records
-    /// them, skipping those already recorded; a re-run that does not reproduce its scored
-    /// result is an error, since it would mean the run was not deterministic.
-    fn record_failures(&self, out: &Path, results: &[ChainResult]) -> Result<(), EvalError> {
-        let failed: Vec<&ChainResult> = results
-            .iter()
-            .filter(|r| r.completed < r.tasks.len())
-            .take(self.ev.max_recordings)
+    /// Re-runs the scored chains `chosen` with cameras and records them, skipping those
+    /// already recorded; a re-run that does not reproduce its scored result is an error,
+    /// since it would mean the run was not deterministic.
+    fn record_again<'r>(
+        &self,
+        out: &Path,
+        chosen: impl Iterator<Item = &'r ChainResult>,
+    ) -> Result<(), EvalError> {
+        let missing: Vec<&ChainResult> = chosen
             .filter(|r| !recording_path(out, r.index).exists())
             .collect();
-        let indices: Vec<usize> = failed.iter().map(|r| r.index).collect();
+        let indices: Vec<usize> = missing.iter().map(|r| r.index).collect();
         self.for_each(
             &indices,
             |again| {
-                let scored = failed
+                let scored = missing
                     .iter()
                     .find(|r| r.index == again.index)
                     .expect("re-ran one of these");

@@ -21,6 +21,10 @@ pub struct StabilityLimits {
     pub max_distance: f32,
     /// How far an arm joint may be past its limit, rad (default 0.3).
     pub max_joint_overrun: f32,
+    /// How deep two bodies may be inside each other, m (default 0.02: rapier's soft
+    /// contacts let a hand pressing on the desk sink a few millimetres; slamming actions
+    /// pushed it 4.8 cm in).
+    pub max_penetration: f32,
 }
 
 impl Default for StabilityLimits {
@@ -30,6 +34,7 @@ impl Default for StabilityLimits {
             max_angular_speed: 100.0,
             max_distance: 5.0,
             max_joint_overrun: 0.3,
+            max_penetration: 0.02,
         }
     }
 }
@@ -142,6 +147,52 @@ impl World {
                     format!(
                         "is at {q:.3} rad, {over:.3} rad past its limits [{}, {}] (allowed {})",
                         c.ik_lower[i], c.ik_upper[i], limits.max_joint_overrun
+                    ),
+                ));
+            }
+        }
+        self.check_penetration(limits, &fail)
+    }
+
+    /// The deepest contact between two different bodies against `max_penetration`.
+    fn check_penetration(
+        &self,
+        limits: &StabilityLimits,
+        fail: &dyn Fn(String, String) -> Unstable,
+    ) -> Result<(), Unstable> {
+        let name = |c: &ColliderHandle| {
+            self.owners.get(c).map(|o| match o.body {
+                BodyRef::Robot => format!("robot/{}", o.link),
+                BodyRef::Desk => format!("desk/{}", o.link),
+                BodyRef::Block(i) => format!("block/{}", self.scene.blocks[i].name),
+                BodyRef::Distractor(i) => format!("distractor/{}", self.scene.distractors[i].name),
+                BodyRef::Floor => "floor".to_string(),
+            })
+        };
+        for pair in self.phys.narrow_phase.contact_pairs() {
+            let (a, b) = (pair.collider1, pair.collider2);
+            let same_body = match (self.owners.get(&a), self.owners.get(&b)) {
+                (Some(x), Some(y)) => x.body == y.body,
+                _ => false,
+            };
+            if same_body {
+                continue;
+            }
+            let depth = pair
+                .manifolds()
+                .iter()
+                .flat_map(|m| m.points.iter())
+                .map(|p| -p.dist)
+                .fold(0.0f32, f32::max);
+            if depth > limits.max_penetration {
+                let (na, nb) = (name(&a), name(&b));
+                return Err(fail(
+                    na.unwrap_or_else(|| "a body".into()),
+                    format!(
+                        "is {:.1} cm inside {} (limit {} cm)",
+                        depth * 100.0,
+                        nb.unwrap_or_else(|| "another body".into()),
+                        limits.max_penetration * 100.0
                     ),
                 ));
             }
