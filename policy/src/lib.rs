@@ -11,7 +11,7 @@ use playtable_sim::{Action, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-pub use expert::Scripted;
+pub use expert::{DeskGeometry, ExpertTuning, Scripted};
 
 /// One camera image.
 #[derive(Debug, Clone, Copy)]

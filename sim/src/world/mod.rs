@@ -131,6 +131,7 @@ pub struct World {
 }
 
 mod build;
+mod geometry;
 mod observe;
 mod reset;
 mod stability;
@@ -138,6 +139,7 @@ mod step;
 mod visuals;
 
 pub(crate) use build::block_box;
+pub use geometry::{DeskHit, WorldBox};
 pub use reset::{RESET_JOINT_MARGIN, RESET_MAGNITUDE, RESET_PART_MARGIN};
 pub use stability::{StabilityLimits, Unstable};
 pub use step::in_physics_step;

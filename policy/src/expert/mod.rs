@@ -1,0 +1,201 @@
+//! `scripted`: a privileged expert that reads the simulator and solves each task through the
+//! public action interface only (absolute Cartesian targets and the gripper; no teleporting, no
+//! joint writes).
+//!
+//! It is a planner: when a subtask starts, the task's plan (`tasks.rs`) is composed of named
+//! skills (`skills.rs`, `place.rs`: grasp, lift, rotate, push, place, stack, move a part,
+//! press, flip) written in motion primitives (`plan.rs`), around the desk's geometry
+//! ([`DeskGeometry`]) and with the numbers of [`ExpertTuning`]. [`Scripted`] then follows the
+//! plan's waypoints one control step at a time, and plans again when a plan ran out without
+//! the subtask done.
+
+mod desk;
+mod place;
+mod plan;
+mod skills;
+mod tasks;
+#[cfg(test)]
+mod tests;
+mod tuning;
+
+pub use desk::DeskGeometry;
+pub use tuning::ExpertTuning;
+
+use playtable_sim::math::quat_from_euler;
+use playtable_sim::{Action, Orientation, TaskTable};
+use rapier3d::math::{Rotation, Vector};
+
+use crate::{Observation, Policy};
+use plan::{Planner, Waypoint, OPEN};
+
+/// The scripted expert.
+pub struct Scripted {
+    tuning: ExpertTuning,
+    table: &'static TaskTable,
+    plan: Vec<Waypoint>,
+    index: usize,
+    step_in_waypoint: u32,
+    from: (Vector, Rotation),
+    planned: bool,
+    /// Plans made again this subtask because the last one ran out without success.
+    replans: u32,
+    /// Door and drawer values at the last step, for their speeds.
+    last_parts: [f32; 2],
+    /// The last commanded TCP pose.
+    last_cmd: (Vector, Rotation),
+    /// The gripper command when the plan was made.
+    last_gripper: f32,
+}
+
+impl Default for Scripted {
+    fn default() -> Self {
+        Scripted::new()
+    }
+}
+
+/// A downward gripper with the given yaw, leaning `tilt` rad forward (toward +y).
+fn down(yaw: f32, tilt: f32) -> Rotation {
+    Rotation::from_rotation_x(tilt) * quat_from_euler([std::f32::consts::PI, 0.0, yaw])
+}
+
+/// `angle` shifted by whole periods to within half a period of `reference`.
+fn wrap_near(angle: f32, reference: f32, period: f32) -> f32 {
+    let mut a = angle;
+    while a - reference > period / 2.0 {
+        a -= period;
+    }
+    while a - reference < -period / 2.0 {
+        a += period;
+    }
+    a
+}
+
+impl Scripted {
+    /// An expert for the bundled task table, with the default tuning.
+    pub fn new() -> Scripted {
+        Scripted::with_tuning(ExpertTuning::default())
+    }
+
+    /// An expert for the bundled task table, with `tuning`.
+    pub fn with_tuning(tuning: ExpertTuning) -> Scripted {
+        Scripted {
+            tuning,
+            table: TaskTable::bundled(),
+            plan: Vec::new(),
+            index: 0,
+            step_in_waypoint: 0,
+            from: (Vector::ZERO, Rotation::IDENTITY),
+            planned: false,
+            last_gripper: OPEN,
+            replans: 0,
+            last_parts: [0.0; 2],
+            last_cmd: (Vector::ZERO, Rotation::IDENTITY),
+        }
+    }
+
+    /// The pose and gripper the plan ends with (or starts from, when empty).
+    fn plan_end(&self) -> (Vector, Rotation, f32) {
+        let (p, r) = self
+            .plan
+            .last()
+            .map(|w| (w.position, w.rotation))
+            .unwrap_or(self.from);
+        let g = self
+            .plan
+            .last()
+            .map(|w| w.gripper)
+            .unwrap_or(self.last_gripper);
+        (p, r, g)
+    }
+}
+
+impl Policy for Scripted {
+    fn reset(&mut self) {
+        self.plan.clear();
+        self.index = 0;
+        self.step_in_waypoint = 0;
+        self.planned = false;
+        self.replans = 0;
+    }
+
+    fn step(&mut self, obs: &Observation<'_>, instruction: &str) -> Action {
+        let world = obs.world;
+        // Still asked to act after the whole plan: it did not work; look again and replan from
+        // where things are now.
+        if self.planned && self.index >= self.plan.len() && self.replans < self.tuning.max_replans {
+            self.replans += 1;
+            self.planned = false;
+            self.plan.clear();
+            self.index = 0;
+            self.step_in_waypoint = 0;
+        }
+        if !self.planned {
+            self.planned = true;
+            self.from = (
+                world.robot.target_position,
+                quat_from_euler(world.robot.target_euler),
+            );
+            self.last_gripper = world.robot.gripper_action;
+            if let Some(task) = self.table.by_instruction(instruction) {
+                let desk = DeskGeometry::of(world);
+                let mut planner =
+                    Planner::new(world, &desk, &self.tuning, self.from, self.last_gripper);
+                planner.task(&task.check);
+                self.plan = planner.waypoints;
+            }
+        }
+        let parts = [obs.scene_obs[0], obs.scene_obs[1]];
+        let speeds = [parts[0] - self.last_parts[0], parts[1] - self.last_parts[1]];
+        self.last_parts = parts;
+        if let Some(rel) = self.plan.get(self.index).and_then(|w| w.release) {
+            if self.step_in_waypoint > 0
+                && rel.coasts_past(parts[rel.joint], speeds[rel.joint] * rel.dir)
+            {
+                // Back off from where the hand is now (the command runs ahead of it).
+                let tcp = Vector::from_slice(&obs.robot_obs[0..3]);
+                let r = self.last_cmd.1;
+                let w = &mut self.plan[self.index];
+                w.position = tcp;
+                w.rotation = r;
+                self.index += 1;
+                self.step_in_waypoint = 0;
+                let speed = self.tuning.speed;
+                if let Some(next) = self.plan.get_mut(self.index) {
+                    next.position = tcp + rel.retreat;
+                    next.rotation = r;
+                    next.steps = ((rel.retreat.length() / speed).ceil() as u32).max(1);
+                }
+            }
+        }
+        let Some(w) = self.plan.get(self.index).copied() else {
+            let (p, r, g) = self.plan_end();
+            return abs(p, r, g);
+        };
+        let (from_p, from_r) = if self.index == 0 {
+            self.from
+        } else {
+            (
+                self.plan[self.index - 1].position,
+                self.plan[self.index - 1].rotation,
+            )
+        };
+        self.step_in_waypoint += 1;
+        let t = (self.step_in_waypoint as f32 / w.steps as f32).min(1.0);
+        let p = from_p + (w.position - from_p) * t;
+        let r = from_r.slerp(w.rotation, t);
+        if self.step_in_waypoint >= w.steps + w.hold {
+            self.index += 1;
+            self.step_in_waypoint = 0;
+        }
+        self.last_cmd = (p, r);
+        abs(p, r, w.gripper)
+    }
+}
+
+fn abs(p: Vector, r: Rotation, gripper: f32) -> Action {
+    Action::CartesianAbs {
+        position: p.to_array(),
+        orientation: Orientation::Quaternion(r.to_array()),
+        gripper,
+    }
+}

@@ -1,0 +1,186 @@
+//! The expert's plans: waypoints for the hand, and the motion primitives every skill is
+//! written in (move, move slowly, set the gripper, approach from travel height).
+
+use playtable_sim::World;
+use rapier3d::math::{Rotation, Vector};
+
+use super::desk::DeskGeometry;
+use super::tuning::ExpertTuning;
+
+/// Gripper command: open.
+pub const OPEN: f32 = 1.0;
+/// Gripper command: closed.
+pub const CLOSE: f32 = -1.0;
+
+/// One target of the hand along a plan.
+#[derive(Debug, Clone, Copy)]
+pub struct Waypoint {
+    /// TCP position.
+    pub position: Vector,
+    /// TCP orientation.
+    pub rotation: Rotation,
+    /// Gripper command on the way and at the waypoint.
+    pub gripper: f32,
+    /// Control steps spent reaching the waypoint (at least 1), then `hold` steps at it.
+    pub steps: u32,
+    /// Control steps held at the waypoint.
+    pub hold: u32,
+    /// Leave this waypoint early, from wherever the hand is, once the part would coast on
+    /// past its goal untouched.
+    pub release: Option<Release>,
+}
+
+/// "Let go when it will get there by itself": a part pushed (or pulled) by a hand that must
+/// touch nothing when the part crosses its threshold, because the next subtask checks that
+/// the hand holds a block and nothing else.
+#[derive(Debug, Clone, Copy)]
+pub struct Release {
+    /// Index of the part's joint in `scene_obs` (0 door, 1 drawer).
+    pub joint: usize,
+    /// The joint value to pass (already past the task's threshold by a margin).
+    pub goal: f32,
+    /// +1 when the value increases toward the goal, -1 when it decreases.
+    pub dir: f32,
+    /// The part's deceleration when let go (m per control step², from its brake and mass).
+    pub decel: f32,
+    /// Where the next waypoint goes, from the hand's position when it lets go.
+    pub retreat: Vector,
+}
+
+impl Release {
+    /// Whether a part at `q` moving `v` per step (toward the goal when positive) would coast
+    /// past the goal.
+    pub fn coasts_past(&self, q: f32, v: f32) -> bool {
+        let left = (self.goal - q) * self.dir;
+        v > 0.0 && v * v / (2.0 * self.decel) >= left
+    }
+}
+
+/// A plan being made for one subtask: the world as it is when the subtask starts, the desk's
+/// geometry, the tuning, and the waypoints so far. Skills (`skills.rs`) add to it.
+pub struct Planner<'a> {
+    /// The world the plan is made in (read only).
+    pub world: &'a World,
+    /// The desk's geometry.
+    pub desk: &'a DeskGeometry,
+    /// The expert's tuning.
+    pub tuning: &'a ExpertTuning,
+    /// The waypoints so far.
+    pub waypoints: Vec<Waypoint>,
+    /// The commanded TCP pose when the plan starts.
+    from: (Vector, Rotation),
+    /// The gripper command when the plan starts.
+    start_gripper: f32,
+}
+
+impl<'a> Planner<'a> {
+    /// An empty plan starting from the commanded pose `from` and gripper command `gripper`.
+    pub fn new(
+        world: &'a World,
+        desk: &'a DeskGeometry,
+        tuning: &'a ExpertTuning,
+        from: (Vector, Rotation),
+        gripper: f32,
+    ) -> Planner<'a> {
+        Planner {
+            world,
+            desk,
+            tuning,
+            waypoints: Vec::new(),
+            from,
+            start_gripper: gripper,
+        }
+    }
+
+    /// Where the hand is at the end of the plan so far.
+    pub fn end_pose(&self) -> (Vector, Rotation) {
+        self.waypoints
+            .last()
+            .map(|w| (w.position, w.rotation))
+            .unwrap_or(self.from)
+    }
+
+    /// The gripper command at the end of the plan so far.
+    pub fn end_gripper(&self) -> f32 {
+        self.waypoints
+            .last()
+            .map(|w| w.gripper)
+            .unwrap_or(self.start_gripper)
+    }
+
+    /// Control steps to move from the plan's end to `p`, `r` at the tuned speeds.
+    pub fn steps_to(&self, p: Vector, r: Rotation) -> u32 {
+        let (from_p, from_r) = self.end_pose();
+        let dist = (p - from_p).length();
+        let turn = from_r.angle_between(r);
+        ((dist / self.tuning.speed).max(turn / self.tuning.turn_speed))
+            .ceil()
+            .max(1.0) as u32
+    }
+
+    /// Move to `p` with `r`, then hold `hold` steps.
+    pub fn go(&mut self, p: Vector, r: Rotation, gripper: f32, hold: u32) {
+        let steps = self.steps_to(p, r);
+        self.waypoints.push(Waypoint {
+            position: p,
+            rotation: r,
+            gripper,
+            steps,
+            hold,
+            release: None,
+        });
+    }
+
+    /// Like `go`, at half speed: for the last centimetres before contact.
+    pub fn go_slow(&mut self, p: Vector, r: Rotation, gripper: f32, hold: u32) {
+        self.go(p, r, gripper, hold);
+        if let Some(w) = self.waypoints.last_mut() {
+            w.steps *= 2;
+        }
+    }
+
+    /// Makes the last waypoint end early by `release`.
+    pub fn release_last(&mut self, release: Release) {
+        if let Some(w) = self.waypoints.last_mut() {
+            w.release = Some(release);
+        }
+    }
+
+    /// Sets the gripper where the hand is, then holds `hold` steps.
+    pub fn set_gripper(&mut self, gripper: f32, hold: u32) {
+        let (p, r) = self.end_pose();
+        self.waypoints.push(Waypoint {
+            position: p,
+            rotation: r,
+            gripper,
+            steps: 1,
+            hold,
+            release: None,
+        });
+    }
+
+    /// Up to travel height, across (in front of the cabinet), and down to above `p`.
+    pub fn approach(&mut self, p: Vector, r: Rotation, gripper: f32) {
+        let (cur, keep) = self.end_pose();
+        let z = self.tuning.travel_z.max(p.z);
+        if cur.z < z - 0.01 {
+            // Rise with the hand as it is: closing open fingers that are still around a block
+            // just stacked or placed would pick it up again (11 of 11 failed unstacks in 1000
+            // chains started from a stack whose top block the door push had carried off).
+            let grip = self.end_gripper();
+            self.go(Vector::new(cur.x, cur.y, z), keep, grip, 0);
+        }
+        // Cross in front of the cabinet, not over it: the door's top edge is higher than the
+        // fingers at travel height.
+        let lane = self.desk.lane_y;
+        let (cur, _) = self.end_pose();
+        if (cur.x - p.x).abs() > 0.05 && (cur.y > lane || p.y > lane) {
+            if cur.y > lane {
+                self.go(Vector::new(cur.x, lane, z), r, gripper, 0);
+            }
+            self.go(Vector::new(p.x, lane.min(p.y), z), r, gripper, 0);
+        }
+        self.go(Vector::new(p.x, p.y, z), r, gripper, 6);
+        self.go(p, r, gripper, 3);
+    }
+}

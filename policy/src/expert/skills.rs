@@ -1,0 +1,341 @@
+//! The expert's skills, each a short sequence of waypoints added to a [`Planner`]: let go,
+//! grasp, lift, rotate, push, push into the drawer, place, stack, move the drawer or the
+//! door, press the button, flip the switch. Tasks (`tasks.rs`) compose them.
+
+use playtable_sim::math::euler_from_quat;
+use playtable_sim::BodyRef;
+use rapier3d::math::Vector;
+
+use super::plan::{Planner, Release, CLOSE, OPEN};
+use super::{down, wrap_near};
+
+impl Planner<'_> {
+    /// A block the hand touches.
+    pub fn held_block(&self) -> Option<usize> {
+        let snap = self.world.snapshot();
+        snap.robot_contacts.iter().find_map(|c| match c.body {
+            BodyRef::Block(i) => Some(i),
+            _ => None,
+        })
+    }
+
+    /// A block the hand holds in the air (touching nothing but the robot).
+    pub fn carried_block(&self) -> Option<usize> {
+        let snap = self.world.snapshot();
+        self.held_block().filter(|&i| {
+            snap.blocks[i]
+                .contacts
+                .iter()
+                .all(|c| c.body == BodyRef::Robot)
+        })
+    }
+
+    /// The scene index of the block named `name`.
+    pub fn block_index(&self, name: &str) -> Option<usize> {
+        self.world.scene.blocks.iter().position(|b| b.name == name)
+    }
+
+    /// A desk link's frame origin (zero when the desk has no such link).
+    pub fn frame(&self, name: &str) -> Vector {
+        self.world
+            .desk_link_pose(name)
+            .map(|p| p.translation)
+            .unwrap_or(Vector::ZERO)
+    }
+
+    /// Half of block `i`'s extent along x, as it lies.
+    pub fn half_x(&self, i: usize) -> f32 {
+        let h = self.world.block_half_extents(i);
+        let yaw = euler_from_quat(self.world.block_pose(i).rotation)[2];
+        h[0] * yaw.cos().abs() + h[1] * yaw.sin().abs()
+    }
+
+    /// Gripper yaw that closes across block `i`'s 4 cm side, nearest to `reference`.
+    pub fn grasp_yaw(&self, i: usize, reference: f32) -> f32 {
+        use std::f32::consts::{FRAC_PI_2, PI};
+        let world = self.world;
+        let open = self.desk.gripper_open;
+        let h = world.block_half_extents(i);
+        let yaw = euler_from_quat(world.block_pose(i).rotation)[2];
+        // Fingers close along (sin ψ, -cos ψ): across the block's shorter horizontal side,
+        // or across either side when both fit the open fingers.
+        let across_y = if h[1] <= h[0] { yaw } else { yaw + FRAC_PI_2 };
+        let both_fit = h[0].max(h[1]) < 0.033;
+        let candidates: Vec<f32> = if both_fit {
+            vec![across_y, across_y + FRAC_PI_2]
+        } else {
+            vec![across_y]
+        };
+        // Under the cabinet roof the hand must lie along x (ψ near π/2 mod π); elsewhere stay
+        // near the current wrist yaw.
+        let under_roof = world.block_pose(i).translation.y > self.desk.roof_y;
+        // Exactly along x when the block's x extent fits the open fingers: closing turns it
+        // square. A hand turned 22° to match a block reaches over the back wall, where the
+        // LED stands (13 of 38 failed lifts from the cabinet in 1000 chains).
+        let x_extent = 2.0 * (h[0] * yaw.cos().abs() + h[1] * yaw.sin().abs());
+        if under_roof && x_extent < open - 0.012 {
+            return FRAC_PI_2;
+        }
+        let goal = if under_roof { FRAC_PI_2 } else { reference };
+        let off = |a: f32| (wrap_near(a, goal, PI) - goal).abs();
+        let best = candidates
+            .into_iter()
+            .min_by(|a, b| off(*a).total_cmp(&off(*b)))
+            .unwrap_or(across_y);
+        wrap_near(best, if under_roof { FRAC_PI_2 } else { reference }, PI)
+    }
+
+    /// Let go and back off when the hand still touches something a task does not need: a
+    /// subtask can end with the hand closed on a block (a rotate or a push counts once the
+    /// block rests), on the switch, on a handle.
+    pub fn let_go(&mut self, keeps_block: bool) {
+        let carried = self.carried_block().is_some();
+        let touching = !self.world.snapshot().robot_contacts.is_empty();
+        if touching && !(keeps_block && carried) {
+            self.set_gripper(OPEN, 5);
+            let (p, r) = self.end_pose();
+            self.go(p + Vector::new(0.0, 0.0, 0.06), r, OPEN, 0);
+        }
+    }
+
+    /// Grasp block `i` where it lies, with the given yaw; the grip point.
+    pub fn grasp(&mut self, i: usize, yaw: f32) -> Vector {
+        let mut c = self.world.block_pose(i).translation;
+        if c.y > self.desk.roof_y {
+            // Deep in the cabinet, grip the block's front part: the hand stays clear of the
+            // back wall and what stands on it.
+            c.y = c.y.min(self.desk.deep_grip_y);
+        }
+        let r = down(yaw, 0.0);
+        let t = self.tuning;
+        self.approach(Vector::new(c.x, c.y, c.z + t.approach_height), r, OPEN);
+        let at = Vector::new(c.x, c.y, c.z + t.grip_above_centre);
+        self.go_slow(at, r, OPEN, 4);
+        self.set_gripper(CLOSE, 6);
+        at
+    }
+
+    /// Grasp block `i` and lift it, holding it up.
+    pub fn lift(&mut self, i: usize, yaw: f32) {
+        let at = self.grasp(i, yaw);
+        let up = Vector::new(0.0, 0.0, self.tuning.lift_height);
+        self.go(at + up, down(yaw, 0.0), CLOSE, 30);
+    }
+
+    /// Grasp block `i`, turn it by `turn` rad about z just above where it lay, let it drop
+    /// the last millimetres and back off.
+    pub fn rotate(&mut self, i: usize, yaw: f32, turn: f32) {
+        let at = self.grasp(i, yaw);
+        let up = at + Vector::new(0.0, 0.0, 0.025);
+        self.go(up, down(yaw, 0.0), CLOSE, 1);
+        self.go(up, down(yaw + turn, 0.0), CLOSE, 2);
+        // Let it drop the last millimetres: the check passes when it lands, with the fingers
+        // already off it, so the next subtask starts with a free block.
+        let t = self.tuning;
+        self.go(
+            at + Vector::new(0.0, 0.0, t.drop),
+            down(yaw + turn, 0.0),
+            CLOSE,
+            2,
+        );
+        self.set_gripper(OPEN, 4);
+        self.go(
+            at + Vector::new(0.0, 0.0, t.retreat_height),
+            down(yaw + turn, 0.0),
+            OPEN,
+            30,
+        );
+    }
+
+    /// Move block `i` by the push distance along x in direction `sign`.
+    pub fn push(&mut self, i: usize, yaw: f32, sign: f32) {
+        let at = self.grasp(i, yaw);
+        let t = self.tuning;
+        // Carry it clear of the desk top and let it drop: the check passes when it lands,
+        // with the fingers already off it (sliding it along the top passed with the hand
+        // still closed on it, and a push_into_drawer after a push never started with a free
+        // block: 17 of 17 failed in 1000 chains).
+        let lifted = at + Vector::new(0.0, 0.0, t.drop);
+        self.go(lifted, down(yaw, 0.0), CLOSE, 1);
+        let to_x = at.x + sign * t.push_distance;
+        // Drift back only when the path passes the button: farther back, a block can end up
+        // touching the door's lower edge.
+        let b = self.frame("button_top");
+        let reach = 0.04 + 0.05;
+        let passes = at.x.min(to_x) - reach < b.x && b.x < at.x.max(to_x) + reach;
+        let y = if passes { at.y.max(-0.05) } else { at.y };
+        let to = Vector::new(to_x, y, lifted.z);
+        self.go(to, down(yaw, 0.0), CLOSE, 2);
+        self.set_gripper(OPEN, 3);
+        self.go(
+            to + Vector::new(0.0, 0.0, t.retreat_height),
+            down(yaw, 0.0),
+            OPEN,
+            30,
+        );
+    }
+
+    /// Grasp block `i` on the desk top, slide it over the front edge above the open drawer
+    /// and let go.
+    pub fn push_into_drawer(&mut self, i: usize, yaw: f32) {
+        let at = self.grasp(i, yaw);
+        // Over the middle part of the drawer: a block dropped next to its side wall leaves no
+        // room for a finger when it is lifted out again (4 of 4 failed lifts of the red block
+        // from the drawer in 1000 chains).
+        let d = self.frame("drawer_inside").x;
+        let free = self.desk.drawer_free_x;
+        let x = at.x.clamp(d - free, d + free);
+        let over = Vector::new(x, self.desk.drawer_drop_y, at.z + 0.01);
+        self.go(over, down(yaw, 0.0), CLOSE, 2);
+        self.set_gripper(OPEN, 6);
+        let up = Vector::new(0.0, 0.0, self.tuning.lift_height);
+        self.go(over + up, down(yaw, 0.0), OPEN, 30);
+    }
+
+    /// Put the held block down at `dest` (its centre), let go and back off.
+    pub fn place_at(&mut self, dest: Vector) {
+        let yaw = Planner::tcp_yaw(self.world);
+        let held = self.held_block();
+        let tcp = self.world.robot_obs();
+        let tcp_p = Vector::new(tcp[0], tcp[1], tcp[2]);
+        let below = held
+            .map(|i| tcp_p.z - self.world.block_pose(i).translation.z)
+            .unwrap_or(0.0);
+        let target = Vector::new(dest.x, dest.y, dest.z + below);
+        self.approach(target + Vector::new(0.0, 0.0, 0.06), down(yaw, 0.0), CLOSE);
+        self.go(target, down(yaw, 0.0), CLOSE, 2);
+        self.set_gripper(OPEN, 6);
+        self.go(
+            target + Vector::new(0.0, 0.0, self.tuning.retreat_height),
+            down(yaw, 0.0),
+            OPEN,
+            30,
+        );
+    }
+
+    /// Put the held block on block `j`, let go and back off.
+    pub fn stack_on(&mut self, j: usize, yaw: f32) {
+        let world = self.world;
+        let held = self.held_block();
+        let tcp = world.robot_obs();
+        let below = held
+            .map(|i| tcp[2] - world.block_pose(i).translation.z)
+            .unwrap_or(0.0);
+        let top = world.block_pose(j).translation;
+        let hz = held.map(|i| world.block_half_extents(i)[2]).unwrap_or(0.02);
+        let z = top.z + world.block_half_extents(j)[2] + hz + 0.006 + below;
+        let p = Vector::new(top.x, top.y, z);
+        self.approach(p + Vector::new(0.0, 0.0, 0.06), down(yaw, 0.0), CLOSE);
+        self.go(p, down(yaw, 0.0), CLOSE, 3);
+        self.set_gripper(OPEN, 8);
+        self.go(
+            p + Vector::new(0.0, 0.0, self.tuning.retreat_height),
+            down(yaw, 0.0),
+            OPEN,
+            30,
+        );
+    }
+
+    /// Hook the closed hand behind the drawer's handle bar (opening) or in front of it
+    /// (closing), move it fast past the threshold by `delta`, then lift away. Carrying a
+    /// block (a place follows, which must start with the hand on nothing but the block), let
+    /// go as soon as the drawer would coast past the threshold by itself.
+    pub fn move_drawer(&mut self, delta: f32) {
+        let h = self.frame("drawer_handle");
+        let r = down(0.0, 0.0);
+        let q = self.world.scene_obs()[1];
+        let carrying = self.carried_block().is_some();
+        let (side, travel) = if delta > 0.0 {
+            (1.0, delta + 0.035)
+        } else {
+            (-1.0, (-delta + 0.035).min(q + 0.01))
+        };
+        let hook = Vector::new(h.x, h.y + side * 0.035, h.z + 0.002);
+        self.approach(hook + Vector::new(0.0, 0.0, 0.10), r, CLOSE);
+        self.go(hook, r, CLOSE, 2);
+        let pulled = hook - Vector::new(0.0, side * travel, 0.0);
+        self.go(pulled, r, CLOSE, 0);
+        let retreat = Vector::new(0.0, 0.0, self.tuning.lift_height);
+        if carrying {
+            self.release_last(Release {
+                joint: 1,
+                goal: q + delta + delta.signum() * self.tuning.release_margin,
+                dir: delta.signum(),
+                decel: self.tuning.drawer_decel,
+                retreat,
+            });
+        }
+        self.go(pulled + retreat, r, CLOSE, 30);
+    }
+
+    /// Push the door by its handle's side by `delta`.
+    pub fn move_door(&mut self, delta: f32) {
+        let h = self.frame("door_handle");
+        let r = down(std::f32::consts::FRAC_PI_2, 0.0);
+        let side = if delta > 0.0 { 1.0 } else { -1.0 };
+        let start = Vector::new(h.x + side * 0.045, h.y - 0.02, h.z);
+        self.approach(start + Vector::new(0.0, 0.0, 0.10), r, CLOSE);
+        self.go(start, r, CLOSE, 2);
+        // Push the door all the way, so the compartment is fully open for the next grasp.
+        // Carrying a block (a place follows, which must start with the hand on nothing but
+        // the block), let go as soon as the door would coast past the threshold by itself:
+        // on the 72 of D's 1000 chains with a lift, a slider move and a place, stopping the
+        // hand 1.2 cm short gave avg len 3.49 (27 of 67 places after the move), letting go
+        // by the predicted coast 4.25.
+        let carrying = self.carried_block().is_some();
+        let travel = if carrying {
+            delta.abs() + 0.02
+        } else {
+            let q = self.world.scene_obs()[0];
+            let [lo, hi] = self.world.part_ranges()[0];
+            if delta > 0.0 {
+                hi - q
+            } else {
+                q - lo
+            }
+        };
+        let end = start - Vector::new(side * travel, 0.0, 0.0);
+        self.go(end, r, CLOSE, 0);
+        let retreat = Vector::new(side * 0.03, -0.04, 0.10);
+        if carrying {
+            let q = self.world.scene_obs()[0];
+            self.release_last(Release {
+                joint: 0,
+                goal: q + delta + delta.signum() * self.tuning.release_margin,
+                dir: delta.signum(),
+                decel: self.tuning.door_decel,
+                retreat,
+            });
+        }
+        self.go(end + retreat, r, CLOSE, 30);
+    }
+
+    /// Press the button with the closed fingers and rise.
+    pub fn press_button(&mut self, yaw: f32) {
+        let b = self.frame("button_top");
+        let r = down(yaw, 0.0);
+        self.approach(Vector::new(b.x, b.y, b.z + 0.08), r, CLOSE);
+        self.go(Vector::new(b.x, b.y, b.z + 0.0), r, CLOSE, 8);
+        self.go(Vector::new(b.x, b.y, b.z + 0.08), r, CLOSE, 30);
+    }
+
+    /// Grip the switch's knob and slide it along its travel, up (`on`) or down.
+    pub fn flip_switch(&mut self, on: bool) {
+        let k = self.frame("switch_knob");
+        let r = down(std::f32::consts::FRAC_PI_2, 0.6);
+        let grip = Vector::new(k.x, k.y, k.z + 0.01);
+        self.approach(grip + Vector::new(0.0, -0.035, 0.08), r, OPEN);
+        self.go(grip, r, OPEN, 3);
+        self.set_gripper(CLOSE, 6);
+        let along = Vector::new(0.0, 0.5, 0.866) * if on { 0.075 } else { -0.075 };
+        self.go(grip + along, r, CLOSE, 4);
+        self.set_gripper(OPEN, 4);
+        self.go(grip + along + Vector::new(0.0, -0.06, 0.06), r, OPEN, 30);
+    }
+
+    /// The commanded wrist yaw.
+    pub fn tcp_yaw(world: &playtable_sim::World) -> f32 {
+        use playtable_sim::math::quat_from_euler;
+        euler_from_quat(quat_from_euler(world.robot.target_euler))[2]
+    }
+}

@@ -1,0 +1,295 @@
+//! The expert's skills, one at a time: each plans from a CALVIN start state, the plan is
+//! followed as `Scripted` follows it, and the test asserts what the skill is for in the
+//! physics (a block up, turned, moved; a part moved; a light switched) and, where a task
+//! names it, that the task's own check passes. Plus the pure parts (angle wrapping, the coast
+//! prediction, the grasp yaw under the roof, the cabinet spot's finger room).
+
+use playtable_sim::chains::{reset_vectors, Drawer, Place, Slider, SymState};
+use playtable_sim::math::euler_from_quat;
+use playtable_sim::{BodyRef, Scene, TaskTable, Verdict, World};
+
+use super::plan::{Planner, Release};
+use super::*;
+
+/// CALVIN's start state with the given places (door right, drawer as given, lights off).
+fn world(red: Place, blue: Place, pink: Place, drawer: Drawer) -> World {
+    let mut w = World::new(&Scene::load("D").unwrap()).unwrap();
+    let state = SymState {
+        led: 0,
+        lightbulb: 0,
+        slider: Slider::Right,
+        drawer,
+        red_block: red,
+        blue_block: blue,
+        pink_block: pink,
+        grasped: 0,
+    };
+    let (robot, scene) = reset_vectors(&w, &state).unwrap();
+    w.reset_from_obs(&robot, &scene).unwrap();
+    w
+}
+
+fn default_world() -> World {
+    world(
+        Place::Table,
+        Place::SliderRight,
+        Place::SliderLeft,
+        Drawer::Closed,
+    )
+}
+
+/// Plans with `skill` from the world as it is and follows the plan to its end as `Scripted`
+/// does (no replanning); the steps taken.
+fn follow(w: &mut World, skill: impl FnOnce(&mut Planner<'_>)) -> usize {
+    let mut s = Scripted::new();
+    s.from = (
+        w.robot.target_position,
+        quat_from_euler(w.robot.target_euler),
+    );
+    s.last_gripper = w.robot.gripper_action;
+    {
+        let desk = DeskGeometry::of(w);
+        let mut p = Planner::new(w, &desk, &s.tuning, s.from, s.last_gripper);
+        skill(&mut p);
+        s.plan = p.waypoints;
+    }
+    assert!(!s.plan.is_empty(), "the skill planned nothing");
+    s.planned = true;
+    s.replans = s.tuning.max_replans;
+    s.last_parts = [w.scene_obs()[0], w.scene_obs()[1]];
+    let mut steps = 0;
+    while s.index < s.plan.len() {
+        let robot = w.robot_obs();
+        let scene = w.scene_obs();
+        let obs = Observation {
+            robot_obs: &robot,
+            scene_obs: &scene,
+            cameras: &[],
+            world: w,
+        };
+        let a = s.step(&obs, "");
+        w.step(&a);
+        steps += 1;
+        assert!(steps < 1000, "the plan did not end");
+    }
+    steps
+}
+
+/// Whether task `name`'s check passes between the two snapshots.
+fn done(name: &str, start: &playtable_sim::Snapshot, end: &playtable_sim::Snapshot) -> bool {
+    let task = TaskTable::bundled().get(name).unwrap();
+    matches!(task.check.evaluate(start, end).unwrap(), Verdict::Done)
+}
+
+fn block_z(w: &World, i: usize) -> f32 {
+    w.block_pose(i).translation.z
+}
+
+fn touches(w: &World, i: usize) -> bool {
+    w.snapshot()
+        .robot_contacts
+        .iter()
+        .any(|c| c.body == BodyRef::Block(i))
+}
+
+#[test]
+fn wrap_near_shifts_by_whole_periods() {
+    use std::f32::consts::PI;
+    assert!((wrap_near(3.0 * PI / 2.0, 0.0, PI) - PI / 2.0).abs() < 1e-6);
+    assert!((wrap_near(-2.0, 1.0, 2.0 * PI) - (-2.0)).abs() < 1e-6);
+    assert!((wrap_near(0.1, 0.0, PI) - 0.1).abs() < 1e-6);
+}
+
+#[test]
+fn a_release_waits_until_the_part_would_coast_past_its_goal() {
+    let r = Release {
+        joint: 1,
+        goal: 0.10,
+        dir: 1.0,
+        decel: 0.001,
+        retreat: Vector::ZERO,
+    };
+    // 2 cm left at 5 mm/step coasts 12.5 mm: not yet; at 7 mm/step 24.5 mm: let go.
+    assert!(!r.coasts_past(0.08, 0.005));
+    assert!(r.coasts_past(0.08, 0.007));
+    // Moving away from the goal never coasts there.
+    assert!(!r.coasts_past(0.08, -0.01));
+}
+
+#[test]
+fn grasps_under_the_roof_lie_along_x() {
+    let w = default_world();
+    let desk = DeskGeometry::of(&w);
+    let tuning = ExpertTuning::default();
+    let p = Planner::new(&w, &desk, &tuning, (Vector::ZERO, Rotation::IDENTITY), OPEN);
+    // Blue (the small block) starts in the right compartment, pink (big) in the left.
+    for i in [1, 2] {
+        assert!(desk.on_shelf(w.block_pose(i).translation.to_array()));
+        let yaw = p.grasp_yaw(i, 0.3);
+        assert!(
+            (wrap_near(yaw, std::f32::consts::FRAC_PI_2, std::f32::consts::PI)
+                - std::f32::consts::FRAC_PI_2)
+                .abs()
+                < 0.4,
+            "block {i}: yaw {yaw}"
+        );
+    }
+}
+
+#[test]
+fn lift_raises_the_block_in_the_closed_hand() {
+    let mut w = default_world();
+    let start = w.snapshot();
+    let z0 = block_z(&w, 0);
+    follow(&mut w, |p| {
+        let yaw = p.grasp_yaw(0, Planner::tcp_yaw(p.world));
+        p.lift(0, yaw);
+    });
+    assert!(block_z(&w, 0) > z0 + 0.05, "red at {}", block_z(&w, 0));
+    assert!(touches(&w, 0));
+    assert!(done("lift_red_block_table", &start, &w.snapshot()));
+}
+
+#[test]
+fn lift_takes_a_block_out_of_the_cabinet() {
+    let mut w = default_world();
+    let start = w.snapshot();
+    // The door on the right leaves the left compartment open, where pink stands.
+    follow(&mut w, |p| {
+        let yaw = p.grasp_yaw(2, Planner::tcp_yaw(p.world));
+        p.lift(2, yaw);
+    });
+    assert!(done("lift_pink_block_slider", &start, &w.snapshot()));
+}
+
+#[test]
+fn rotate_turns_the_block_and_lets_go() {
+    let mut w = default_world();
+    let start = w.snapshot();
+    let yaw0 = euler_from_quat(w.block_pose(0).rotation)[2];
+    follow(&mut w, |p| {
+        let turn = p.tuning.rotate_turn;
+        let yaw = p.grasp_yaw(0, Planner::tcp_yaw(p.world) - turn / 2.0);
+        p.rotate(0, yaw, turn);
+    });
+    let yaw1 = euler_from_quat(w.block_pose(0).rotation)[2];
+    let turned = wrap_near(yaw1 - yaw0, 0.0, 2.0 * std::f32::consts::PI);
+    assert!(turned > 60f32.to_radians(), "turned {turned} rad");
+    assert!(!touches(&w, 0), "the hand is still on the block");
+    assert!(done("rotate_red_block_left", &start, &w.snapshot()));
+}
+
+#[test]
+fn push_moves_the_block_along_x() {
+    let mut w = default_world();
+    let start = w.snapshot();
+    let x0 = w.block_pose(0).translation.x;
+    follow(&mut w, |p| {
+        let yaw = p.grasp_yaw(0, Planner::tcp_yaw(p.world));
+        p.push(0, yaw, -1.0);
+    });
+    assert!(w.block_pose(0).translation.x < x0 - 0.05);
+    assert!(done("push_red_block_left", &start, &w.snapshot()));
+}
+
+#[test]
+fn the_drawer_opens_and_closes() {
+    let mut w = default_world();
+    let start = w.snapshot();
+    follow(&mut w, |p| p.move_drawer(0.12));
+    assert!(w.scene_obs()[1] > 0.12, "drawer at {}", w.scene_obs()[1]);
+    assert!(done("open_drawer", &start, &w.snapshot()));
+    let start = w.snapshot();
+    follow(&mut w, |p| {
+        p.let_go(false);
+        p.move_drawer(-0.12)
+    });
+    assert!(done("close_drawer", &start, &w.snapshot()));
+}
+
+#[test]
+fn the_door_slides_both_ways() {
+    let mut w = default_world();
+    let start = w.snapshot();
+    follow(&mut w, |p| p.move_door(0.15));
+    assert!(done("move_slider_left", &start, &w.snapshot()));
+    let start = w.snapshot();
+    follow(&mut w, |p| {
+        p.let_go(false);
+        p.move_door(-0.15)
+    });
+    assert!(done("move_slider_right", &start, &w.snapshot()));
+}
+
+#[test]
+fn pressing_the_button_toggles_the_led() {
+    let mut w = default_world();
+    assert!(!w.lights().led);
+    follow(&mut w, |p| p.press_button(Planner::tcp_yaw(p.world)));
+    assert!(w.lights().led);
+}
+
+#[test]
+fn flipping_the_switch_turns_the_bulb_on() {
+    let mut w = default_world();
+    assert!(!w.lights().bulb);
+    follow(&mut w, |p| p.flip_switch(true));
+    assert!(w.lights().bulb);
+}
+
+#[test]
+fn a_lifted_block_is_placed_in_the_open_drawer() {
+    let mut w = world(
+        Place::Table,
+        Place::SliderRight,
+        Place::SliderLeft,
+        Drawer::Open,
+    );
+    follow(&mut w, |p| {
+        let yaw = p.grasp_yaw(0, Planner::tcp_yaw(p.world));
+        p.lift(0, yaw);
+    });
+    let start = w.snapshot();
+    follow(&mut w, |p| {
+        let spot = p.drawer_spot();
+        p.place_at(spot)
+    });
+    assert!(!touches(&w, 0));
+    assert!(done("place_in_drawer", &start, &w.snapshot()));
+}
+
+#[test]
+fn a_lifted_block_is_stacked_on_another() {
+    let mut w = world(
+        Place::Table,
+        Place::Table,
+        Place::SliderLeft,
+        Drawer::Closed,
+    );
+    follow(&mut w, |p| {
+        let yaw = p.grasp_yaw(0, Planner::tcp_yaw(p.world));
+        p.lift(0, yaw);
+    });
+    let start = w.snapshot();
+    follow(&mut w, |p| p.stack_on(1, Planner::tcp_yaw(p.world)));
+    assert!(block_z(&w, 0) > block_z(&w, 1) + 0.03);
+    assert!(done("stack_block", &start, &w.snapshot()));
+}
+
+#[test]
+fn a_cabinet_spot_leaves_the_fingers_room_beside_the_block_there() {
+    // The door on the right leaves the left compartment open, where pink stands.
+    let w = default_world();
+    let desk = DeskGeometry::of(&w);
+    let tuning = ExpertTuning::default();
+    let p = Planner::new(&w, &desk, &tuning, (Vector::ZERO, Rotation::IDENTITY), OPEN);
+    let spot = p.cabinet_spot();
+    let pink = w.block_pose(2).translation;
+    let room = desk.gripper_open / 2.0 + tuning.finger_margin + p.half_x(2);
+    let apart_x = (spot.x - pink.x).abs();
+    let apart_y = (spot.y - pink.y).abs();
+    assert!(
+        apart_x >= room - 1e-4 || apart_y > 0.03,
+        "spot {spot:?} vs pink {pink:?}"
+    );
+}
