@@ -3,7 +3,8 @@
 use playtable_sim::{Action, Orientation, Scene, StabilityLimits, World};
 
 fn press(world: &mut World, steps: usize) {
-    // The hand driven 16 cm below the desk top: the fingertips rest on it, a few mm deep.
+    // The hand driven 16 cm below the desk top: the fingertips rest on it, pressed in by a
+    // fraction of a millimetre.
     let a = Action::CartesianAbs {
         position: [0.1, -0.1, 0.30],
         orientation: Orientation::Euler([std::f32::consts::PI, 0.0, 0.0]),
@@ -19,9 +20,9 @@ fn a_hand_pressed_into_the_desk_is_within_the_default_penetration_limit_only() {
     let mut w = World::new(&Scene::load("D").unwrap()).unwrap();
     press(&mut w, 40);
     assert_eq!(w.check_stable(&StabilityLimits::default()), Ok(()));
-    // With a limit below what soft contacts sink, the same state is reported, by body.
+    // With a limit below what the soft contact sinks, the same state is reported, by body.
     let strict = StabilityLimits {
-        max_penetration: 0.0005,
+        max_penetration: 0.00001,
         ..StabilityLimits::default()
     };
     let e = w.check_stable(&strict).unwrap_err();

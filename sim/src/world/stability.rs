@@ -21,9 +21,10 @@ pub struct StabilityLimits {
     pub max_distance: f32,
     /// How far an arm joint may be past its limit, rad (default 0.3).
     pub max_joint_overrun: f32,
-    /// How deep two bodies may be inside each other, m (default 0.02: rapier's soft
-    /// contacts let a hand pressing on the desk sink a few millimetres; slamming actions
-    /// pushed it 4.8 cm in).
+    /// How deep a moving body (robot, block, distractor) may be inside the desk or the
+    /// floor, m (default 0.02: rapier's soft contacts let a hand pressing on the desk sink a
+    /// few millimetres; slamming actions pushed it 4.8 cm in). Fingers squeezing into a held
+    /// block are not checked: that is the gripper's contact model.
     pub max_penetration: f32,
 }
 
@@ -154,7 +155,8 @@ impl World {
         self.check_penetration(limits, &fail)
     }
 
-    /// The deepest contact between two different bodies against `max_penetration`.
+    /// The deepest contact of a moving body with the desk or the floor against
+    /// `max_penetration`.
     fn check_penetration(
         &self,
         limits: &StabilityLimits,
@@ -171,19 +173,39 @@ impl World {
         };
         for pair in self.phys.narrow_phase.contact_pairs() {
             let (a, b) = (pair.collider1, pair.collider2);
-            let same_body = match (self.owners.get(&a), self.owners.get(&b)) {
-                (Some(x), Some(y)) => x.body == y.body,
-                _ => false,
+            // Against the desk and the floor only: how deep the fingers squeeze into a held
+            // block is the gripper's contact model (2-2.5 cm at times in the expert's play,
+            // a fidelity matter), not a blow-up.
+            let fixed = |c: &ColliderHandle| {
+                self.owners
+                    .get(c)
+                    .is_some_and(|o| matches!(o.body, BodyRef::Desk | BodyRef::Floor))
             };
-            if same_body {
+            if fixed(&a) == fixed(&b) {
                 continue;
             }
-            let depth = pair
+            let deepest = pair
                 .manifolds()
                 .iter()
                 .flat_map(|m| m.points.iter())
                 .map(|p| -p.dist)
                 .fold(0.0f32, f32::max);
+            if deepest <= limits.max_penetration {
+                continue;
+            }
+            // Manifold points can be stale (fingers closing on a block kept points 2-2.5 cm
+            // "deep" while the shapes were not); the exact depth decides.
+            let (ca, cb) = (&self.phys.colliders[a], &self.phys.colliders[b]);
+            let depth = rapier3d::parry::query::contact(
+                ca.position(),
+                ca.shape(),
+                cb.position(),
+                cb.shape(),
+                0.0,
+            )
+            .ok()
+            .flatten()
+            .map_or(0.0, |c| -c.dist);
             if depth > limits.max_penetration {
                 let (na, nb) = (name(&a), name(&b));
                 return Err(fail(
