@@ -421,13 +421,8 @@ fn a_panic_inside_the_physics_engine_is_an_error() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(
-        e.contains("unstable physics after control step") && e.contains("physics engine failed"),
-        "{e}"
-    );
-    assert!(!e.contains("panicked"), "{e}");
+    let e = common::fails_with(&o, "physics engine failed");
+    assert!(e.contains("unstable physics after control step"), "{e}");
     assert!(!out.exists(), "a half-written output was left");
 }
 
@@ -536,11 +531,9 @@ fn messages_name_the_cause_in_the_users_terms() {
         &["render", "--out", dir.path().join("r").to_str().unwrap()],
         &[("WGPU_BACKEND", "bogus")],
     );
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(
-        e.contains("WGPU_BACKEND=bogus names `bogus`, which wgpu does not know"),
-        "{e}"
+    let e = common::fails_with(
+        &o,
+        "WGPU_BACKEND=bogus names `bogus`, which wgpu does not know",
     );
     assert!(!e.contains("apt-get"), "not a missing driver: {e}");
 
@@ -564,9 +557,7 @@ fn messages_name_the_cause_in_the_users_terms() {
             "--out",
             dir.path().join("o.jsonl").to_str().unwrap(),
         ]);
-        let e = stderr(&o);
-        assert_eq!(o.status.code(), Some(1), "{e}");
-        assert!(e.contains(want), "expected `{want}` in {e}");
+        let e = common::fails_with(&o, want);
         assert!(
             !e.contains("untagged") && !e.contains("line 1 column"),
             "{e}"
@@ -588,12 +579,7 @@ fn messages_name_the_cause_in_the_users_terms() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    let e = stderr(&o);
-    assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(
-        e.contains("seq.json: chain 0: red_block is `stacked_top`: a chain starts with every block at `table`, `slider_left` or `slider_right`"),
-        "{e}"
-    );
+    let e = common::fails_with(&o, "seq.json: chain 0: red_block is `stacked_top`: a chain starts with every block at `table`, `slider_left` or `slider_right`");
     assert!(!e.contains("StackedTop"), "{e}");
 }
 

@@ -25,6 +25,6 @@ pub use error::{Result, SimError};
 pub use scene::Scene;
 pub use tasks::{Check, Task, TaskError, TaskTable, Verdict};
 pub use world::{
-    in_physics_step, BlockSnapshot, Finish, Lights, PlacedVisual, Snapshot, StabilityLimits,
-    Unstable, World, ROBOT_OBS_LEN,
+    in_physics_step, BlockSnapshot, DeskHit, Finish, Lights, PlacedVisual, Snapshot,
+    StabilityLimits, Unstable, World, WorldBox, ROBOT_OBS_LEN,
 };

@@ -42,3 +42,13 @@ pub fn ok(o: &Output) -> String {
 pub fn json(path: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
+
+/// Asserts the command failed with exit 1 and a message holding `want`, not a panic; its
+/// stderr.
+pub fn fails_with(o: &Output, want: &str) -> String {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains(want), "expected `{want}` in:\n{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    e
+}

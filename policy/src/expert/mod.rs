@@ -136,8 +136,9 @@ impl Policy for Scripted {
                 quat_from_euler(world.robot.target_euler),
             );
             self.last_gripper = world.robot.gripper_action;
-            if let Some(task) = self.table.by_instruction(instruction) {
-                let desk = DeskGeometry::of(world);
+            // A desk the expert cannot measure gets no plan: the subtask fails.
+            let desk = DeskGeometry::of(world);
+            if let (Some(task), Some(desk)) = (self.table.by_instruction(instruction), desk) {
                 let mut planner =
                     Planner::new(world, &desk, &self.tuning, self.from, self.last_gripper);
                 planner.task(&task.check);

@@ -31,12 +31,22 @@ impl Planner<'_> {
         let desk = self.desk;
         let t = self.tuning;
         let held = self.held_block();
-        let e = world.scene.eval.as_ref();
         let door_left = world.scene_obs()[0] > 0.5 * world.part_ranges()[0][1];
-        let (name, p) = match (e, door_left) {
-            (Some(e), true) => ("slider_right", e.slider_right),
-            (Some(e), false) => ("slider_left", e.slider_left),
-            (None, _) => ("", [0.0, 0.09, 0.46]),
+        let name = if door_left {
+            "slider_right"
+        } else {
+            "slider_left"
+        };
+        // The scene's evaluation spot of that compartment, else its surface's centre.
+        let p = match (world.scene.eval.as_ref(), world.scene.surfaces.get(name)) {
+            (Some(e), _) if door_left => e.slider_right,
+            (Some(e), _) => e.slider_left,
+            (None, Some(s)) => [
+                0.5 * (s.min[0] + s.max[0]),
+                0.5 * (s.min[1] + s.max[1]),
+                s.min[2],
+            ],
+            (None, None) => return self.end_pose().0,
         };
         let others: Vec<(f32, f32)> = (0..world.num_blocks())
             .filter(|&i| Some(i) != held)
@@ -69,8 +79,8 @@ impl Planner<'_> {
             // the shelf (21 of 35 failed places in 1000 chains with 3 cm either side). And
             // the hand, which lies along x under the roof, must not reach the cabinet's side
             // walls, or the block cannot be picked up again.
-            let lo = b.min[0].max(-desk.cabinet_inner_x + desk.hand_half_length + 0.01);
-            let hi = b.max[0].min(desk.cabinet_inner_x - desk.hand_half_length - 0.01);
+            let lo = b.min[0].max(desk.cabinet_x[0] + desk.hand_half_length + 0.01);
+            let hi = b.max[0].min(desk.cabinet_x[1] - desk.hand_half_length - 0.01);
             // The x in [lo, hi] (5 mm steps) with the most room up to the slack, then
             // nearest the spot.
             let pick = |room: &dyn Fn(f32) -> f32| {

@@ -4,7 +4,7 @@
 
 use playtable_sim::math::euler_from_quat;
 use playtable_sim::BodyRef;
-use rapier3d::math::Vector;
+use rapier3d::math::{Rotation, Vector};
 
 use super::plan::{Planner, Release, CLOSE, OPEN};
 use super::{down, wrap_near};
@@ -60,7 +60,8 @@ impl Planner<'_> {
         // Fingers close along (sin ψ, -cos ψ): across the block's shorter horizontal side,
         // or across either side when both fit the open fingers.
         let across_y = if h[1] <= h[0] { yaw } else { yaw + FRAC_PI_2 };
-        let both_fit = h[0].max(h[1]) < 0.033;
+        // Either side fits when the longer one leaves 7 mm either side in the open gripper.
+        let both_fit = h[0].max(h[1]) < open / 2.0 - 0.007;
         let candidates: Vec<f32> = if both_fit {
             vec![across_y, across_y + FRAC_PI_2]
         } else {
@@ -163,7 +164,11 @@ impl Planner<'_> {
         let b = self.frame("button_top");
         let reach = 0.04 + 0.05;
         let passes = at.x.min(to_x) - reach < b.x && b.x < at.x.max(to_x) + reach;
-        let y = if passes { at.y.max(-0.05) } else { at.y };
+        let y = if passes {
+            at.y.max(self.desk.lane_y + 0.01)
+        } else {
+            at.y
+        };
         let to = Vector::new(to_x, y, lifted.z);
         self.go(to, down(yaw, 0.0), CLOSE, 2);
         self.set_gripper(OPEN, 3);
@@ -202,11 +207,17 @@ impl Planner<'_> {
             .map(|i| tcp_p.z - self.world.block_pose(i).translation.z)
             .unwrap_or(0.0);
         let target = Vector::new(dest.x, dest.y, dest.z + below);
-        self.approach(target + Vector::new(0.0, 0.0, 0.06), down(yaw, 0.0), CLOSE);
-        self.go(target, down(yaw, 0.0), CLOSE, 2);
-        self.set_gripper(OPEN, 6);
+        self.put_down(target, yaw, 2, 6);
+    }
+
+    /// Lower the held block from above to the TCP target `p`, hold `settle` steps, open and
+    /// hold `open` steps, and back off upwards.
+    fn put_down(&mut self, p: Vector, yaw: f32, settle: u32, open: u32) {
+        self.approach(p + Vector::new(0.0, 0.0, 0.06), down(yaw, 0.0), CLOSE);
+        self.go(p, down(yaw, 0.0), CLOSE, settle);
+        self.set_gripper(OPEN, open);
         self.go(
-            target + Vector::new(0.0, 0.0, self.tuning.retreat_height),
+            p + Vector::new(0.0, 0.0, self.tuning.retreat_height),
             down(yaw, 0.0),
             OPEN,
             30,
@@ -224,16 +235,7 @@ impl Planner<'_> {
         let top = world.block_pose(j).translation;
         let hz = held.map(|i| world.block_half_extents(i)[2]).unwrap_or(0.02);
         let z = top.z + world.block_half_extents(j)[2] + hz + 0.006 + below;
-        let p = Vector::new(top.x, top.y, z);
-        self.approach(p + Vector::new(0.0, 0.0, 0.06), down(yaw, 0.0), CLOSE);
-        self.go(p, down(yaw, 0.0), CLOSE, 3);
-        self.set_gripper(OPEN, 8);
-        self.go(
-            p + Vector::new(0.0, 0.0, self.tuning.retreat_height),
-            down(yaw, 0.0),
-            OPEN,
-            30,
-        );
+        self.put_down(Vector::new(top.x, top.y, z), yaw, 3, 8);
     }
 
     /// Hook the closed hand behind the drawer's handle bar (opening) or in front of it
@@ -254,18 +256,35 @@ impl Planner<'_> {
         self.approach(hook + Vector::new(0.0, 0.0, 0.10), r, CLOSE);
         self.go(hook, r, CLOSE, 2);
         let pulled = hook - Vector::new(0.0, side * travel, 0.0);
-        self.go(pulled, r, CLOSE, 0);
         let retreat = Vector::new(0.0, 0.0, self.tuning.lift_height);
-        if carrying {
+        let decel = self.tuning.drawer_decel;
+        self.drive_part(1, delta, pulled, r, retreat, carrying.then_some(decel));
+    }
+
+    /// Drive the hand to `end`, moving part `joint` by `delta`, then back off by `retreat`.
+    /// With `release` (the part's deceleration when let go), the hand leaves early, as soon as
+    /// the part would coast past its goal by itself.
+    fn drive_part(
+        &mut self,
+        joint: usize,
+        delta: f32,
+        end: Vector,
+        r: Rotation,
+        retreat: Vector,
+        release: Option<f32>,
+    ) {
+        self.go(end, r, CLOSE, 0);
+        if let Some(decel) = release {
+            let q = self.world.scene_obs()[joint];
             self.release_last(Release {
-                joint: 1,
+                joint,
                 goal: q + delta + delta.signum() * self.tuning.release_margin,
                 dir: delta.signum(),
-                decel: self.tuning.drawer_decel,
+                decel,
                 retreat,
             });
         }
-        self.go(pulled + retreat, r, CLOSE, 30);
+        self.go(end + retreat, r, CLOSE, 30);
     }
 
     /// Push the door by its handle's side by `delta`.
@@ -295,19 +314,9 @@ impl Planner<'_> {
             }
         };
         let end = start - Vector::new(side * travel, 0.0, 0.0);
-        self.go(end, r, CLOSE, 0);
         let retreat = Vector::new(side * 0.03, -0.04, 0.10);
-        if carrying {
-            let q = self.world.scene_obs()[0];
-            self.release_last(Release {
-                joint: 0,
-                goal: q + delta + delta.signum() * self.tuning.release_margin,
-                dir: delta.signum(),
-                decel: self.tuning.door_decel,
-                retreat,
-            });
-        }
-        self.go(end + retreat, r, CLOSE, 30);
+        let decel = self.tuning.door_decel;
+        self.drive_part(0, delta, end, r, retreat, carrying.then_some(decel));
     }
 
     /// Press the button with the closed fingers and rise.

@@ -48,7 +48,7 @@ fn follow(w: &mut World, skill: impl FnOnce(&mut Planner<'_>)) -> usize {
     );
     s.last_gripper = w.robot.gripper_action;
     {
-        let desk = DeskGeometry::of(w);
+        let desk = DeskGeometry::of(w).unwrap();
         let mut p = Planner::new(w, &desk, &s.tuning, s.from, s.last_gripper);
         skill(&mut p);
         s.plan = p.waypoints;
@@ -119,7 +119,7 @@ fn a_release_waits_until_the_part_would_coast_past_its_goal() {
 #[test]
 fn grasps_under_the_roof_lie_along_x() {
     let w = default_world();
-    let desk = DeskGeometry::of(&w);
+    let desk = DeskGeometry::of(&w).unwrap();
     let tuning = ExpertTuning::default();
     let p = Planner::new(&w, &desk, &tuning, (Vector::ZERO, Rotation::IDENTITY), OPEN);
     // Blue (the small block) starts in the right compartment, pink (big) in the left.
@@ -280,7 +280,7 @@ fn a_lifted_block_is_stacked_on_another() {
 fn a_cabinet_spot_leaves_the_fingers_room_beside_the_block_there() {
     // The door on the right leaves the left compartment open, where pink stands.
     let w = default_world();
-    let desk = DeskGeometry::of(&w);
+    let desk = DeskGeometry::of(&w).unwrap();
     let tuning = ExpertTuning::default();
     let p = Planner::new(&w, &desk, &tuning, (Vector::ZERO, Rotation::IDENTITY), OPEN);
     let spot = p.cabinet_spot();
@@ -291,5 +291,46 @@ fn a_cabinet_spot_leaves_the_fingers_room_beside_the_block_there() {
     assert!(
         apart_x >= room - 1e-4 || apart_y > 0.03,
         "spot {spot:?} vs pink {pink:?}"
+    );
+}
+
+#[test]
+fn the_desk_geometry_is_measured_from_the_scene() {
+    // Scene D's desk as measured by hand when these were constants of the expert (1 mm).
+    let w = default_world();
+    let d = DeskGeometry::of(&w).unwrap();
+    let close = |a: f32, b: f32| (a - b).abs() < 1e-3;
+    assert!(close(d.front_y, -0.18) && close(d.roof_y, 0.02), "{d:?}");
+    assert!(
+        close(d.cabinet_x[0], -0.42) && close(d.cabinet_x[1], 0.42),
+        "{d:?}"
+    );
+    assert!(
+        close(d.deep_grip_y, 0.115) && close(d.lane_y, -0.06),
+        "{d:?}"
+    );
+    assert!(close(d.door_half_width, 0.14) && close(d.drawer_inside_half_y, 0.0975));
+    assert!(close(d.drawer_free_x, 0.08) && close(d.drawer_drop_y, -0.27));
+    // The same desk 2 cm nearer the robot and 2 cm to the right: the fixed shapes move with it.
+    let (file, text) = playtable_sim::bundled::scene("D").unwrap();
+    let text = text.replacen("[desk]\n", "[desk]\nposition = [0.02, -0.02, 0.0]\n", 1);
+    assert!(text.contains("position = [0.02, -0.02, 0.0]"));
+    let scene = Scene::parse(&text, Default::default(), file).unwrap();
+    let moved = DeskGeometry::of(&World::new(&scene).unwrap()).unwrap();
+    for (a, b) in [
+        (moved.front_y, d.front_y),
+        (moved.roof_y, d.roof_y),
+        (moved.deep_grip_y, d.deep_grip_y),
+        (moved.lane_y, d.lane_y),
+    ] {
+        assert!(close(a - b, -0.02), "{moved:?}");
+    }
+    assert!(
+        close(moved.cabinet_x[0] - d.cabinet_x[0], 0.02),
+        "{moved:?}"
+    );
+    assert!(
+        close(moved.cabinet_x[1] - d.cabinet_x[1], 0.02),
+        "{moved:?}"
     );
 }

@@ -46,10 +46,42 @@ impl World {
             .collect()
     }
 
+    /// The desk link that carries frame `frame` (a frame-only link such as `door_handle` is
+    /// carried by the door's `slide_link`), or `None` when the desk has no such frame.
+    pub fn desk_frame_link(&self, frame: &str) -> Option<&str> {
+        self.desk
+            .urdf
+            .frames
+            .get(frame)
+            .map(|(link, _)| link.as_str())
+    }
+
     /// The first desk collider (any link, as it is now) a ray from `origin` along `dir` meets
-    /// within `max` m; a ray starting inside a collider does not hit that one. `dir` need not
-    /// be unit length.
+    /// within `max` m (a ray starting inside a collider meets its boundary on the way out).
+    /// `dir` need not be unit length.
     pub fn desk_ray(&self, origin: [f32; 3], dir: [f32; 3], max: f32) -> Option<DeskHit> {
+        self.desk_ray_among(None, origin, dir, max)
+    }
+
+    /// Like [`World::desk_ray`], against the colliders of desk link `link` only (the fixed
+    /// `base_link`, say, whatever the door and drawer are doing).
+    pub fn desk_link_ray(
+        &self,
+        link: &str,
+        origin: [f32; 3],
+        dir: [f32; 3],
+        max: f32,
+    ) -> Option<DeskHit> {
+        self.desk_ray_among(Some(link), origin, dir, max)
+    }
+
+    fn desk_ray_among(
+        &self,
+        only: Option<&str>,
+        origin: [f32; 3],
+        dir: [f32; 3],
+        max: f32,
+    ) -> Option<DeskHit> {
         let d = Vector::from(dir);
         let len = d.length();
         if !len.is_finite() || len <= 0.0 {
@@ -58,6 +90,9 @@ impl World {
         let ray = Ray::new(Vector::from(origin), d / len);
         let mut best: Option<(f32, &str)> = None;
         for (link, handles) in &self.desk.urdf.colliders {
+            if only.is_some_and(|o| o != link) {
+                continue;
+            }
             for h in handles {
                 let Some(c) = self.phys.colliders.get(*h) else {
                     continue;
