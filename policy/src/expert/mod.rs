@@ -161,10 +161,12 @@ impl Policy for Scripted {
                 self.index += 1;
                 self.step_in_waypoint = 0;
                 let speed = self.tuning.speed;
+                let steps = ((rel.retreat.length() / speed).ceil() as u32).max(1);
+                let coast = rel.coast(speeds[rel.joint] * rel.dir, steps);
                 if let Some(next) = self.plan.get_mut(self.index) {
-                    next.position = tcp + rel.retreat;
+                    next.position = tcp + rel.along * coast + rel.retreat;
                     next.rotation = r;
-                    next.steps = ((rel.retreat.length() / speed).ceil() as u32).max(1);
+                    next.steps = steps;
                 }
             }
         }

@@ -45,6 +45,11 @@ pub struct Release {
     pub decel: f32,
     /// Where the next waypoint goes, from the hand's position when it lets go.
     pub retreat: Vector,
+    /// The unit direction, in the world, in which the hand moved the part. While backing off,
+    /// the hand keeps moving this way as far as the part coasts: a hand that stops dead in a
+    /// drawer's handle is caught up by the coasting drawer front, which then stops against it
+    /// with the hand touching it when the next subtask starts.
+    pub along: Vector,
 }
 
 impl Release {
@@ -53,6 +58,13 @@ impl Release {
     pub fn coasts_past(&self, q: f32, v: f32) -> bool {
         let left = (self.goal - q) * self.dir;
         v > 0.0 && v * v / (2.0 * self.decel) >= left
+    }
+
+    /// How far a part let go at `v` per step coasts in the next `steps` steps.
+    pub fn coast(&self, v: f32, steps: u32) -> f32 {
+        (1..=steps)
+            .map(|k| (v - self.decel * k as f32).max(0.0))
+            .sum()
     }
 }
 

@@ -273,6 +273,8 @@ impl Planner<'_> {
         retreat: Vector,
         release: Option<f32>,
     ) {
+        let (from, _) = self.end_pose();
+        let along = (end - from).normalize_or_zero();
         self.go(end, r, CLOSE, 0);
         if let Some(decel) = release {
             let q = self.world.scene_obs()[joint];
@@ -282,6 +284,7 @@ impl Planner<'_> {
                 dir: delta.signum(),
                 decel,
                 retreat,
+                along,
             });
         }
         self.go(end + retreat, r, CLOSE, 30);

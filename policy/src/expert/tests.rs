@@ -108,12 +108,16 @@ fn a_release_waits_until_the_part_would_coast_past_its_goal() {
         dir: 1.0,
         decel: 0.001,
         retreat: Vector::ZERO,
+        along: Vector::NEG_Y,
     };
     // 2 cm left at 5 mm/step coasts 12.5 mm: not yet; at 7 mm/step 24.5 mm: let go.
     assert!(!r.coasts_past(0.08, 0.005));
     assert!(r.coasts_past(0.08, 0.007));
     // Moving away from the goal never coasts there.
     assert!(!r.coasts_past(0.08, -0.01));
+    // Let go at 5 mm/step it coasts 4 + 3 + 2 + 1 mm in the next 4 steps, and no further.
+    assert!((r.coast(0.005, 4) - 0.010).abs() < 1e-6);
+    assert!((r.coast(0.005, 9) - 0.010).abs() < 1e-6);
 }
 
 #[test]
