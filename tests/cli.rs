@@ -1,10 +1,11 @@
-//! The command line, end to end: `info`, `rollout` and every bad-input path of `rollout`.
+//! The command line, end to end: `info`, `rollout` and every bad-input path of `rollout`,
+//! `chains`.
 
 use std::path::Path;
 use std::process::Command;
 
 mod common;
-use common::{playtable, stderr};
+use common::{ok, playtable, stderr};
 
 fn write(dir: &Path, name: &str, text: &str) -> String {
     let p = dir.join(name);
@@ -356,4 +357,97 @@ fn render_writes_an_overview_and_a_layout_grid() {
         tile(3).pixels().all(|p| p.0 == [24, 24, 24]),
         "the fourth cell is empty"
     );
+}
+
+#[test]
+fn chains_prints_each_chains_start_state() {
+    let dir = tempfile::tempdir().unwrap();
+    let lines = |o: String| -> Vec<serde_json::Value> {
+        o.lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect()
+    };
+    let generated = lines(ok(&playtable(&["chains", "--chains", "3", "--json"])));
+    assert_eq!(generated.len(), 3);
+    for (i, c) in generated.iter().enumerate() {
+        assert_eq!(c["index"], i);
+        assert_eq!(c["tasks"].as_array().unwrap().len(), 5);
+        assert_eq!(c["instructions"].as_array().unwrap().len(), 5);
+        assert_eq!(c["robot_obs"].as_array().unwrap().len(), 15);
+        assert_eq!(c["scene_obs"].as_array().unwrap().len(), 24);
+    }
+    // The same chains read back as a CALVIN chain list give the same start states.
+    let list: Vec<serde_json::Value> = generated
+        .iter()
+        .map(|c| serde_json::json!([c["state"], c["tasks"]]))
+        .collect();
+    let seq = write(
+        dir.path(),
+        "seq.json",
+        &serde_json::to_string(&list).unwrap(),
+    );
+    assert_eq!(
+        lines(ok(&playtable(&["chains", "--sequences", &seq, "--json"]))),
+        generated
+    );
+    // The first state of CALVIN's published list starts where CALVIN starts it (spec 6.5).
+    let calvin = write(
+        dir.path(),
+        "calvin.json",
+        r#"[[{"led": 1, "lightbulb": 1, "slider": "left", "drawer": "open", "red_block": "slider_left",
+        "blue_block": "table", "pink_block": "slider_right", "grasped": 0}, ["rotate_blue_block_right",
+        "move_slider_right", "lift_red_block_slider", "place_in_slider", "turn_off_lightbulb"]]]"#,
+    );
+    let c = &lines(ok(&playtable(&[
+        "chains",
+        "--sequences",
+        &calvin,
+        "--json",
+    ])))[0];
+    let want = [
+        0.28,
+        0.22,
+        0.0,
+        0.088,
+        1.0,
+        1.0,
+        -0.24085166,
+        0.09240447,
+        0.46099001,
+        0.0,
+        0.0,
+        1.88594101,
+        0.22999541,
+        -0.11999514,
+        0.45999001,
+        0.0,
+        0.0,
+        1.48814344,
+        0.07034163,
+        0.09240447,
+        0.46099001,
+        0.0,
+        0.0,
+        1.46839869,
+    ];
+    let got: Vec<f64> = c["scene_obs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    for (k, (g, w)) in got.iter().zip(want).enumerate() {
+        assert!((g - w).abs() < 1e-6, "scene_obs[{k}]: {g} vs CALVIN's {w}");
+    }
+    assert_eq!(
+        c["instructions"][0],
+        "take the blue block and rotate it to the right"
+    );
+    // The text form: one line per chain.
+    assert_eq!(
+        ok(&playtable(&["chains", "--chains", "4"])).lines().count(),
+        4
+    );
+    let bad = playtable(&["chains", "--sequences", "/nonexistent/seq.json"]);
+    assert!(!bad.status.success() && stderr(&bad).contains("/nonexistent/seq.json"));
 }

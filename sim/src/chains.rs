@@ -4,10 +4,12 @@
 use std::fmt;
 
 use rand::seq::SliceRandom;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::hash::pyhash_fnv1_32;
+use crate::numpy_rng::LegacyRandomState;
 use crate::tasks::{Check, LightName, Part, Task, TaskTable};
 use crate::world::World;
 
@@ -91,6 +93,30 @@ pub struct SymState {
 const COLORS: [&str; 3] = ["red", "blue", "pink"];
 
 impl SymState {
+    /// `str(state.values())` of CALVIN's state dict in its key order (led, lightbulb, slider,
+    /// drawer, red_block, blue_block, pink_block, grasped), the text CALVIN seeds a start
+    /// state's random draws with: `dict_values([1, 1, 'left', 'open', 'slider_left', 'table',
+    /// 'slider_right', 0])`.
+    pub fn python_values(&self) -> String {
+        let slider = match self.slider {
+            Slider::Left => "left",
+            Slider::Right => "right",
+        };
+        let drawer = match self.drawer {
+            Drawer::Open => "open",
+            Drawer::Closed => "closed",
+        };
+        format!(
+            "dict_values([{}, {}, '{slider}', '{drawer}', '{}', '{}', '{}', {}])",
+            self.led,
+            self.lightbulb,
+            self.red_block,
+            self.blue_block,
+            self.pink_block,
+            self.grasped
+        )
+    }
+
     fn blocks(&self) -> [Place; 3] {
         [self.red_block, self.blue_block, self.pink_block]
     }
@@ -427,10 +453,12 @@ pub fn generate(table: &TaskTable, n: usize, seed: u64) -> Vec<Chain> {
     chains
 }
 
-/// The reset vectors of a symbolic state (spec 6.5): CALVIN's eval robot vector, parts at their
-/// ends, lights as stated, blocks at the scene's eval positions with a seeded yaw in
-/// [π/2 − π/8, π/2 + π/8]. The yaw comes from playtable's generator seeded by the state, not
-/// from numpy's, so it differs from CALVIN's list (a documented deviation).
+/// The reset vectors of a symbolic state, by CALVIN's recipe (spec 6.5): CALVIN's eval robot
+/// vector, parts at their ends, lights as stated, blocks at the scene's eval positions. Which
+/// table slot takes which block and the blocks' yaws (in [π/2 − π/8, π/2 + π/8], drawn red,
+/// blue, pink) come from numpy's legacy generator seeded with pyhash's `fnv1_32` of
+/// [`SymState::python_values`], exactly as CALVIN draws them: the same state gives CALVIN's
+/// start state, on its published list and on any other.
 pub fn reset_vectors(world: &World, state: &SymState) -> Result<([f32; 15], Vec<f32>), String> {
     let scene = &world.scene;
     let e = scene
@@ -463,9 +491,14 @@ pub fn reset_vectors(world: &World, state: &SymState) -> Result<([f32; 15], Vec<
     };
     s[4] = state.lightbulb as f32;
     s[5] = state.led as f32;
-    let mut rng = ChaCha8Rng::seed_from_u64(crate::hash::fnv1a(state.to_string().as_bytes()));
+    let mut rng = LegacyRandomState::seed(pyhash_fnv1_32(&state.python_values()));
     let mut slots = [e.table[0], e.table[1]];
-    slots.shuffle(&mut rng);
+    rng.shuffle(&mut slots);
+    // CALVIN's range, in Python's doubles.
+    let (lo, hi) = (
+        std::f64::consts::FRAC_PI_2 - std::f64::consts::FRAC_PI_8,
+        std::f64::consts::FRAC_PI_2 + std::f64::consts::FRAC_PI_8,
+    );
     let b = state.blocks();
     for (i, place) in b.iter().enumerate() {
         let pos = match place {
@@ -487,10 +520,7 @@ pub fn reset_vectors(world: &World, state: &SymState) -> Result<([f32; 15], Vec<
                 ))
             }
         };
-        let yaw = rng.gen_range(
-            std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_8
-                ..=std::f32::consts::FRAC_PI_2 + std::f32::consts::FRAC_PI_8,
-        );
+        let yaw = rng.uniform(lo, hi) as f32;
         s[6 + 6 * i..9 + 6 * i].copy_from_slice(&pos);
         // The eval spots are for CALVIN's block sizes; a scaled block rests higher or lower.
         s[8 + 6 * i] += world.block_rest_lift(i);

@@ -1,6 +1,7 @@
-//! FNV-1a (64 bit): the one hash behind scene content hashes, chain-list hashes, state hashes
-//! and per-state seeds. It is the same on every run and machine, which is all it is for; it
-//! is not a cryptographic hash.
+//! FNV-1a (64 bit): the one hash behind scene content hashes, chain-list hashes and state
+//! hashes; and pyhash's FNV-1 (32 bit), which CALVIN seeds its evaluation resets with. Both
+//! are the same on every run and machine, which is all they are for; neither is a
+//! cryptographic hash.
 
 /// An FNV-1a hasher.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -55,9 +56,35 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
     Fnv1a::default().bytes(bytes).finish()
 }
 
+/// pyhash's `fnv1_32` of a Python `str`, as CALVIN seeds its evaluation resets with it (spec
+/// 6.5): FNV-1 (multiply, then XOR) over 32 bits, starting from 0 rather than FNV's offset
+/// basis, over the string's UTF-16-LE bytes.
+pub fn pyhash_fnv1_32(text: &str) -> u32 {
+    let mut h: u32 = 0;
+    for unit in text.encode_utf16() {
+        for b in unit.to_le_bytes() {
+            h = h.wrapping_mul(0x0100_0193) ^ u32::from(b);
+        }
+    }
+    h
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn matches_pyhash_fnv1_32_of_a_str() {
+        // pyhash's own test vector for the str "test" (its bytes b"test" give 3698262380).
+        assert_eq!(pyhash_fnv1_32("test"), 3_910_690_890);
+        // The spec's worked example: the first state of CALVIN's published list.
+        assert_eq!(
+            pyhash_fnv1_32(
+                "dict_values([1, 1, 'left', 'open', 'slider_left', 'table', 'slider_right', 0])"
+            ),
+            2_138_410_836
+        );
+    }
 
     #[test]
     fn matches_the_published_fnv1a_test_vectors() {

@@ -11,6 +11,7 @@ pub mod input;
 mod joints;
 pub mod layout;
 pub mod math;
+pub mod numpy_rng;
 pub mod robot;
 pub mod scene;
 pub mod tasks;

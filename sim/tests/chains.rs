@@ -141,6 +141,98 @@ fn reset_vectors_follow_the_state() {
     );
 }
 
+/// CALVIN's own start states (spec 6.5): the slot order and yaws drawn from numpy's legacy
+/// generator seeded by pyhash's fnv1_32 of the state. The first state is the spec's worked
+/// example (the first of CALVIN's published list, seed 2138410836); the other two were worked
+/// out with numpy 2.x's `np.random.seed` / `shuffle` / `uniform` and an FNV-1 written apart
+/// from playtable's (seeds 2378831930 and 1917324198; their slots stay in order).
+#[test]
+fn reset_vectors_are_calvins_own() {
+    let world = World::new(&Scene::load("D").unwrap()).unwrap();
+    let state = |led, bulb, slider, drawer, red, blue, pink| SymState {
+        led,
+        lightbulb: bulb,
+        slider,
+        drawer,
+        red_block: red,
+        blue_block: blue,
+        pink_block: pink,
+        grasped: 0,
+    };
+    let (t0, t1) = (
+        [0.0500000896f32, -0.120000177, 0.459990009],
+        [0.229995412f32, -0.11999514, 0.45999001],
+    );
+    let left = [-0.240851662f32, 0.0924044687, 0.460990009];
+    let right = [0.070341633f32, 0.0924044687, 0.460990009];
+    let cases = [
+        (
+            state(
+                1,
+                1,
+                Slider::Left,
+                Drawer::Open,
+                Place::SliderLeft,
+                Place::Table,
+                Place::SliderRight,
+            ),
+            [0.28, 0.22, 0.088, 1.0, 1.0],
+            [left, t1, right],
+            [1.8859410064104645f64, 1.488143437705632, 1.4683986863194542],
+        ),
+        (
+            state(
+                0,
+                0,
+                Slider::Right,
+                Drawer::Closed,
+                Place::Table,
+                Place::SliderRight,
+                Place::Table,
+            ),
+            [0.0, 0.0, 0.0, 0.0, 0.0],
+            [t0, right, t1],
+            [1.8323200670768354, 1.7972442272317013, 1.7366229651781522],
+        ),
+        (
+            state(
+                0,
+                1,
+                Slider::Right,
+                Drawer::Open,
+                Place::Table,
+                Place::Table,
+                Place::SliderLeft,
+            ),
+            [0.0, 0.22, 0.088, 1.0, 0.0],
+            [t0, t1, left],
+            [1.935583244092335, 1.5695029472573117, 1.4646328121735683],
+        ),
+    ];
+    for (s, parts, places, yaws) in cases {
+        let (_, o) = chains::reset_vectors(&world, &s).unwrap();
+        let got_parts = [o[0], o[1], o[3], o[4], o[5]];
+        for (g, w) in got_parts.iter().zip(parts) {
+            assert!(
+                (g - w).abs() < 1e-6,
+                "{s}: parts {got_parts:?}, CALVIN {parts:?}"
+            );
+        }
+        for i in 0..3 {
+            let p = &o[6 + 6 * i..9 + 6 * i];
+            for (g, w) in p.iter().zip(places[i]) {
+                assert!(
+                    (g - w).abs() < 1e-6,
+                    "{s}: block {i} at {p:?}, CALVIN {:?}",
+                    places[i]
+                );
+            }
+            assert_eq!(o[11 + 6 * i], yaws[i] as f32, "{s}: block {i}'s yaw");
+            assert_eq!((o[9 + 6 * i], o[10 + 6 * i]), (0.0, 0.0));
+        }
+    }
+}
+
 #[test]
 fn reads_calvins_published_format() {
     let table = TaskTable::bundled();

@@ -9,8 +9,8 @@ use playtable::eval::{
 };
 use playtable::files;
 use playtable::sim::input::{limits, read_text};
-use playtable::sim::{chains, TaskTable};
 
+use super::chain_list::ChainListArgs;
 use super::start::load_scene;
 use super::Exit;
 
@@ -69,16 +69,8 @@ struct EvalArgs {
     /// Built-in policy: scripted, noop, random.
     #[arg(long, default_value = "scripted")]
     policy: String,
-    /// Number of chains: the first N of the generated list (default 1000) or of the
-    /// `--sequences` file (default: all of it); at most 1000000.
-    #[arg(long, value_parser = parse_chains)]
-    chains: Option<usize>,
-    /// Seed of the chain list (and of seeded policies).
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// A chain list in CALVIN's published format instead of a generated one.
-    #[arg(long)]
-    sequences: Option<PathBuf>,
+    #[command(flatten)]
+    list: ChainListArgs,
     /// Worker threads, 1 to 1024 (default: all cores).
     #[arg(long, value_parser = parse_jobs)]
     jobs: Option<usize>,
@@ -153,7 +145,7 @@ impl EvalArgs {
         });
         let mut evaluator = Evaluator::new(scene, &self.scene)
             .built_in(&self.policy)
-            .seed(self.seed)
+            .seed(self.list.seed)
             .jobs(jobs)
             .shard(self.shard)
             .render(match self.render {
@@ -171,18 +163,7 @@ impl EvalArgs {
             )
             .vary(self.vary)
             .out(&out);
-        evaluator = match &self.sequences {
-            Some(p) => {
-                let text = read_text(p, limits::SEQUENCES, "chain list")?;
-                let mut list = chains::parse_sequences(&text, TaskTable::bundled())
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-                if let Some(n) = self.chains {
-                    list.truncate(n);
-                }
-                evaluator.chain_list(list)
-            }
-            None => evaluator.chains(self.chains.unwrap_or(1000)),
-        };
+        evaluator = evaluator.chain_list(self.list.list()?);
         let bar = Bar::new(std::io::IsTerminal::is_terminal(&std::io::stderr()));
         let outcome = evaluator.observer(&bar).run();
         bar.0.finish_and_clear();
@@ -303,17 +284,6 @@ fn finish_report(
         return Ok(());
     }
     Err(Exit(4, failures.join("\n")).into())
-}
-
-/// `--chains`: a whole number from 1 to 1000000 (a million chains is days of simulation; the
-/// bound keeps a typo from allocating terabytes).
-fn parse_chains(s: &str) -> Result<usize, String> {
-    match s.trim().parse::<usize>() {
-        Ok(n) if (1..=1_000_000).contains(&n) => Ok(n),
-        _ => Err(format!(
-            "expected a whole number from 1 to 1000000, got `{s}`"
-        )),
-    }
 }
 
 /// `--jobs`: a whole number from 1 to 1024 (more threads than that only cost memory).

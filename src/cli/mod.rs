@@ -14,6 +14,8 @@ macro_rules! outln {
 }
 
 mod bench;
+mod chain_list;
+mod chains;
 mod doctor;
 mod eval;
 mod export;
@@ -53,6 +55,9 @@ enum Command {
     /// Score a policy on CALVIN's long-horizon protocol (`eval merge DIR...` combines shards).
     #[command(args_conflicts_with_subcommands = true)]
     Eval(eval::EvalCommand),
+    /// The chain list an evaluation runs, each chain with its start state (`--json`: index,
+    /// state, tasks, instructions, robot_obs, scene_obs per line), without running anything.
+    Chains(chains::ChainsCommand),
     /// The task table, and why each task does or does not count as done between two states.
     Tasks(tasks::TasksCommand),
     /// Which graphics adapter renders, and whether rendering both cameras works.
@@ -79,6 +84,7 @@ impl Cli {
             Command::Rollout(c) => c.run(),
             Command::Bench(c) => c.run(),
             Command::Eval(c) => c.run(),
+            Command::Chains(c) => c.run(),
             Command::Tasks(c) => c.run(),
             Command::Doctor(c) => c.run(),
             Command::Validate(c) => c.run(),
