@@ -404,32 +404,7 @@ fn chains_prints_each_chains_start_state() {
         &calvin,
         "--json",
     ])))[0];
-    let want = [
-        0.28,
-        0.22,
-        0.0,
-        0.088,
-        1.0,
-        1.0,
-        -0.24085166,
-        0.09240447,
-        0.46099001,
-        0.0,
-        0.0,
-        1.88594101,
-        0.22999541,
-        -0.11999514,
-        0.45999001,
-        0.0,
-        0.0,
-        1.48814344,
-        0.07034163,
-        0.09240447,
-        0.46099001,
-        0.0,
-        0.0,
-        1.46839869,
-    ];
+    let want = playtable::sim::chains::FIRST_EVAL_SCENE_OBS;
     let got: Vec<f64> = c["scene_obs"]
         .as_array()
         .unwrap()
@@ -437,7 +412,10 @@ fn chains_prints_each_chains_start_state() {
         .map(|v| v.as_f64().unwrap())
         .collect();
     for (k, (g, w)) in got.iter().zip(want).enumerate() {
-        assert!((g - w).abs() < 1e-6, "scene_obs[{k}]: {g} vs CALVIN's {w}");
+        assert!(
+            (g - f64::from(w)).abs() < 1e-6,
+            "scene_obs[{k}]: {g} vs CALVIN's {w}"
+        );
     }
     assert_eq!(
         c["instructions"][0],
