@@ -8,14 +8,7 @@ mod cli;
 use clap::Parser;
 
 fn main() {
-    // lavapipe prints warnings at every start without a runtime dir; give it a private one.
-    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
-        let dir = std::env::temp_dir().join(format!("playtable-runtime-{}", std::process::id()));
-        if std::fs::create_dir_all(&dir).is_ok() {
-            // Single-threaded here, before anything reads the environment.
-            std::env::set_var("XDG_RUNTIME_DIR", &dir);
-        }
-    }
+    let mut runtime = RuntimeDir::create();
     // A panic inside rapier's step is caught by the world and reported as unstable physics,
     // naming the step; its default panic message would only be noise on stderr.
     let default_hook = std::panic::take_hook();
@@ -26,7 +19,16 @@ fn main() {
     }));
     // Everything the command made (worlds, renderers and their GPU devices, worker threads)
     // is dropped or joined inside `run`, before the process exits.
-    let result = cli::Cli::parse().run();
+    let cli = match cli::Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            runtime.remove();
+            e.exit()
+        }
+    };
+    let result = cli.run();
+    // `process::exit` runs no destructors: remove the private runtime folder first.
+    runtime.remove();
     if let Err(e) = result {
         if let Some(cli::Exit(code, message)) = e.downcast_ref::<cli::Exit>() {
             eprintln!("{message}");
@@ -34,6 +36,39 @@ fn main() {
         }
         eprintln!("error: {}", causes(&e));
         std::process::exit(1);
+    }
+}
+
+/// lavapipe prints warnings at every start without a runtime folder (`XDG_RUNTIME_DIR`): a
+/// private one for this process when the environment has none, removed when the command
+/// ends, so that a run leaves nothing behind outside the output it was asked to write.
+struct RuntimeDir(Option<std::path::PathBuf>);
+
+impl RuntimeDir {
+    fn create() -> RuntimeDir {
+        if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
+            return RuntimeDir(None);
+        }
+        let dir = std::env::temp_dir().join(format!("playtable-runtime-{}", std::process::id()));
+        if std::fs::create_dir_all(&dir).is_err() {
+            return RuntimeDir(None);
+        }
+        // Single-threaded here, before anything reads the environment.
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        RuntimeDir(Some(dir))
+    }
+
+    fn remove(&mut self) {
+        if let Some(dir) = self.0.take() {
+            // Best effort: a folder that cannot be removed is no reason to fail the command.
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
+}
+
+impl Drop for RuntimeDir {
+    fn drop(&mut self) {
+        self.remove();
     }
 }
 

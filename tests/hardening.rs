@@ -613,3 +613,28 @@ fn record_all_on_a_finished_folder_records_its_chains() {
     }
     assert_eq!(std::fs::read(out.join("chains.jsonl")).unwrap(), chains);
 }
+
+/// A command run without `XDG_RUNTIME_DIR` makes itself a private one in the temp folder (for
+/// lavapipe) and removes it when it ends, also when it fails: it leaves nothing behind.
+#[test]
+fn the_private_runtime_folder_is_removed_at_exit() {
+    let tmp = tempfile::tempdir().unwrap();
+    for args in [
+        &["tasks", "list"][..],
+        &["info", "--scene", "no-such-scene"][..],
+        &["info", "--no-such-flag"][..],
+    ] {
+        let o = Command::new(env!("CARGO_BIN_EXE_playtable"))
+            .args(args)
+            .env_remove("XDG_RUNTIME_DIR")
+            .env("TMPDIR", tmp.path())
+            .output()
+            .unwrap();
+        assert!(o.status.code().is_some(), "{args:?}: {o:?}");
+        let left: Vec<_> = std::fs::read_dir(tmp.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert!(left.is_empty(), "{args:?} left {left:?} in the temp folder");
+    }
+}

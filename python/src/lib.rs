@@ -520,6 +520,13 @@ fn _playtable(m: &Bound<'_, PyModule>) -> PyResult<()> {
         let dir = std::env::temp_dir().join(format!("playtable-runtime-{}", std::process::id()));
         if std::fs::create_dir_all(&dir).is_ok() {
             std::env::set_var("XDG_RUNTIME_DIR", &dir);
+            // Removed when the interpreter exits: nothing is left behind in the temp folder.
+            let py = m.py();
+            let rmtree = py.import("shutil")?.getattr("rmtree")?;
+            py.import("atexit")?.call_method1(
+                "register",
+                (rmtree, dir.to_string_lossy().into_owned(), true),
+            )?;
         }
     }
     m.add_class::<World>()?;
