@@ -1,10 +1,15 @@
 #!/usr/bin/env bash
 # Installs the system packages playtable needs on Debian/Ubuntu, when they are missing.
 # The renderer uses Mesa's software rasterizers when there is no GPU: lavapipe (Vulkan) and
-# llvmpipe (GL/EGL). Safe to run repeatedly; does nothing when everything is present.
+# llvmpipe (GL/EGL). With --browser also chromium, which the report's browser test
+# (scripts/report-test.sh) drives. Safe to run repeatedly; does nothing when everything is
+# present.
 set -euo pipefail
 
 packages=(libvulkan1 mesa-vulkan-drivers libegl1 libgl1-mesa-dri)
+if [ "${1:-}" = "--browser" ]; then
+  packages+=(chromium)
+fi
 missing=()
 if command -v dpkg-query >/dev/null 2>&1; then
   for p in "${packages[@]}"; do

@@ -57,6 +57,56 @@ fn noop_scores_zero_and_random_near_zero() {
             first["failure"].as_str().is_some(),
             "a failed chain says why"
         );
+        report_shows_the_recorded_failures(&out, &lines);
+    }
+}
+
+/// `eval` wrote `report.html`: one task row per task of results.json, and one animation per
+/// recorded failed chain, each a GIF of the failed subtask.
+fn report_shows_the_recorded_failures(out: &std::path::Path, lines: &str) {
+    use base64::Engine as _;
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let r = results(out);
+    for (task, t) in r["per_task"].as_object().unwrap() {
+        let row = format!(
+            r#"data-task="{task}" data-success="{}" data-attempts="{}""#,
+            t["success"], t["attempts"]
+        );
+        assert!(html.contains(&row), "no row {row}");
+    }
+    let mut recorded = Vec::new();
+    for l in lines.lines() {
+        let c: serde_json::Value = serde_json::from_str(l).unwrap();
+        let i = c["index"].as_u64().unwrap() as usize;
+        let failed = c["completed"].as_u64() < Some(c["tasks"].as_array().unwrap().len() as u64);
+        let rec = out.join("recordings").join(format!("chain_{i:04}.mcap"));
+        if failed && rec.exists() {
+            recorded.push(i);
+        }
+    }
+    assert!(
+        !recorded.is_empty(),
+        "failed chains are recorded by default"
+    );
+    let figures: Vec<&str> = html.split(r#"<figure id="chain-"#).skip(1).collect();
+    assert_eq!(figures.len(), recorded.len(), "one animation per recording");
+    for (f, i) in figures.iter().zip(&recorded) {
+        assert!(f.starts_with(&format!(r#"{i}" data-chain="{i}""#)));
+        let b64 = f
+            .split("data:image/gif;base64,")
+            .nth(1)
+            .and_then(|t| t.split('"').next())
+            .unwrap();
+        let gif = base64::engine::general_purpose::STANDARD
+            .decode(b64)
+            .unwrap();
+        assert!(gif.starts_with(b"GIF89a"), "chain {i}: not a GIF");
+        assert!(f.contains(&format!(
+            "replay --verify {}",
+            out.join("recordings")
+                .join(format!("chain_{i:04}.mcap"))
+                .display()
+        )));
     }
 }
 
@@ -187,12 +237,17 @@ fn three_shards_merge_into_the_unsharded_run() {
     );
     let strip = |d: &str| {
         let mut v: serde_json::Value = serde_json::from_str(&read(d, "results.json")).unwrap();
-        for k in ["wall_seconds", "steps_per_second"] {
+        for k in ["wall_seconds", "steps_per_second", "policy_seconds"] {
             v.as_object_mut().unwrap().remove(k);
         }
         v
     };
     assert_eq!(strip("merged"), strip("whole"), "merged results differ");
+    let page = read("merged", "report.html");
+    assert!(
+        page.contains(r#"data-avg-len=""#),
+        "eval merge writes report.html"
+    );
     // Missing a shard, or a shard of another run, is refused.
     let o = playtable(&["eval", "merge", &p("s0"), &p("s1"), "--out", &p("bad")]);
     assert!(

@@ -8,6 +8,7 @@ use playtable::eval::{
     ChainResult, Evaluator, Observer, Progress, RecordMode, RenderMode, RunReport,
 };
 use playtable::files;
+use playtable::reports::html::{Baseline, PageOptions};
 use playtable::sim::input::{limits, read_text};
 
 use super::chain_list::ChainListArgs;
@@ -30,7 +31,7 @@ enum EvalSubcommand {
         /// The shard output folders.
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
-        /// Where the merged chains.jsonl and results.json go.
+        /// Where the merged chains.jsonl, results.json and report.html go.
         #[arg(long)]
         out: PathBuf,
         #[command(flatten)]
@@ -82,7 +83,7 @@ struct EvalArgs {
     /// Render the cameras: when the policy needs images, always, or never.
     #[arg(long, value_enum, default_value = "auto")]
     render: RenderArg,
-    /// Output folder: chains.jsonl, results.json, run.json, recordings/.
+    /// Output folder: chains.jsonl, results.json, run.json, report.html, recordings/.
     #[arg(long)]
     out: Option<PathBuf>,
     /// Record chains to DIR/recordings/chain_NNNN.mcap: none, the failed ones, or all.
@@ -126,7 +127,8 @@ impl EvalCommand {
             Some(EvalSubcommand::Merge { dirs, out, report }) => {
                 let merged = playtable::eval::merge(&dirs, &out)?;
                 let printed = print_table(&merged.report);
-                finish_report(&merged.report, &merged.chains, &out, &report)?;
+                // The shards' recordings stay in their folders; the page finds them there.
+                finish_report(&merged.report, &merged.chains, &out, &dirs, &report)?;
                 printed
             }
             None => self.args.run(),
@@ -170,7 +172,7 @@ impl EvalArgs {
         let outcome = outcome?;
         // The reports and gates do not depend on the table reaching stdout.
         let printed = print_table(&outcome.report);
-        finish_report(&outcome.report, &outcome.chains, &out, &self.report)?;
+        finish_report(&outcome.report, &outcome.chains, &out, &[], &self.report)?;
         printed
     }
 }
@@ -242,16 +244,40 @@ fn print_table(report: &RunReport) -> Result<()> {
         report.wall_seconds,
         report.steps_per_second
     );
+    if let Some(t) = report.policy_seconds_per_call() {
+        outln!("  policy: {:.3} ms per call", t * 1e3);
+    }
     Ok(())
 }
 
-/// Writes the JUnit and Markdown reports and checks the gates of a finished run.
+/// Writes `report.html` and the JUnit and Markdown reports, and checks the gates of a
+/// finished run.
 fn finish_report(
     report: &RunReport,
     chains: &[ChainResult],
     out: &Path,
+    recording_dirs: &[PathBuf],
     args: &ReportArgs,
 ) -> Result<()> {
+    // The gate needs only the baseline's `avg_len`; the page needs its scores. A baseline
+    // the page cannot use is left off the page, not an error of the run.
+    let page_baseline = match &args.baseline {
+        Some(path) => match Baseline::read(path) {
+            Ok(b) => Some(b),
+            Err(e) => {
+                eprintln!("warning: report.html is made without the baseline: {e}");
+                None
+            }
+        },
+        None => None,
+    };
+    super::report::write_report(
+        out,
+        &out.join("report.html"),
+        page_baseline,
+        recording_dirs,
+        &PageOptions::default(),
+    )?;
     let baseline = match &args.baseline {
         Some(path) => {
             let text = read_text(path, limits::RUN_FILE, "baseline results.json")?;

@@ -23,6 +23,7 @@ mod info;
 mod inspect;
 mod render;
 mod replay;
+mod report;
 mod rollout;
 mod start;
 mod tasks;
@@ -72,6 +73,9 @@ enum Command {
     Inspect(inspect::InspectCommand),
     /// Export a recording's camera images, labelled with step, subtask, instruction and outcome.
     Export(export::ExportCommand),
+    /// A run folder's report.html: success, per-task failures grouped by reason, the recorded
+    /// failures as animations with the commands that replay them (`eval` writes it too).
+    Report(report::ReportCommand),
     /// Render every camera of a scene: PNG colour, .npy depth, 16-bit PNG depth, cameras.json.
     Render(render::RenderCommand),
 }
@@ -91,6 +95,7 @@ impl Cli {
             Command::Replay(c) => c.run(),
             Command::Inspect(c) => c.run(),
             Command::Export(c) => c.run(),
+            Command::Report(c) => c.run(),
             Command::Render(c) => c.run(),
         }
     }

@@ -140,6 +140,7 @@ fn replay_from(
         ChainOptions {
             recorder: recorder.as_mut(),
             forced: &rec.actions[..from as usize],
+            clock: None,
         },
     )?;
     if let Some(r) = recorder {

@@ -2,6 +2,9 @@
 //! symbolic state, then up to five subtasks of at most 360 steps each, the requested task
 //! checked after every step, stopping at the first failure, never resetting in between.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
 use playtable_policy::{CameraObs, Observation, Policy};
 use playtable_sim::chains::{self, Chain, SymState};
 use playtable_sim::{Action, StabilityLimits, TaskTable, Verdict, World};
@@ -94,6 +97,35 @@ pub struct ChainOptions<'a> {
     pub recorder: Option<&'a mut Recorder>,
     /// Applied instead of the policy's actions for the first `forced.len()` control steps.
     pub forced: &'a [Action],
+    /// Counts the policy's calls and the wall time they take.
+    pub clock: Option<&'a PolicyClock>,
+}
+
+/// The policy's calls and the wall time spent in them, summed over the chains (and worker
+/// threads) of a run. Wall time is never part of a chain's result, which must not depend on
+/// the machine: it goes to `results.json` only.
+#[derive(Debug, Default)]
+pub struct PolicyClock {
+    calls: AtomicU64,
+    nanos: AtomicU64,
+}
+
+impl PolicyClock {
+    fn add(&self, took: std::time::Duration) {
+        self.calls.fetch_add(1, Ordering::Relaxed);
+        let nanos = u64::try_from(took.as_nanos()).unwrap_or(u64::MAX);
+        self.nanos.fetch_add(nanos, Ordering::Relaxed);
+    }
+
+    /// Calls counted.
+    pub fn calls(&self) -> u64 {
+        self.calls.load(Ordering::Relaxed)
+    }
+
+    /// Wall seconds spent in them.
+    pub fn seconds(&self) -> f64 {
+        self.nanos.load(Ordering::Relaxed) as f64 * 1e-9
+    }
 }
 
 /// Runs one chain in `env`, reset to the chain's start: a fresh world per chain, so that
@@ -109,6 +141,7 @@ pub fn run_chain(
     let ChainOptions {
         mut recorder,
         forced,
+        clock,
     } = opts;
     let (robot_obs, scene_obs) = chain_start(&env.world, chain)?;
     env.reset(&robot_obs, &scene_obs)?;
@@ -153,14 +186,17 @@ pub fn run_chain(
                         cameras: &views,
                         world: &env.world,
                     };
-                    policy
-                        .try_step(&obs, &task.instruction)
-                        .map_err(|e| EnvError::Policy {
-                            subtask: subtask + 1,
-                            task: name.clone(),
-                            step: step - 1,
-                            message: e.0,
-                        })?
+                    let started = clock.map(|_| Instant::now());
+                    let action = policy.try_step(&obs, &task.instruction);
+                    if let (Some(c), Some(t0)) = (clock, started) {
+                        c.add(t0.elapsed());
+                    }
+                    action.map_err(|e| EnvError::Policy {
+                        subtask: subtask + 1,
+                        task: name.clone(),
+                        step: step - 1,
+                        message: e.0,
+                    })?
                 }
             };
             if let Some(rec) = recorder.as_deref_mut() {

@@ -15,7 +15,9 @@ use playtable_sim::{Scene, TaskTable};
 use serde::{Deserialize, Serialize};
 
 use super::run_dir::{recording_path, RunDir};
-use super::{run_chain, score, ChainOptions, ChainResult, EvalError, RunId, RunReport};
+use super::{
+    run_chain, score, ChainOptions, ChainResult, EvalError, PolicyClock, RunId, RunReport,
+};
 use crate::env::Env;
 use crate::record::{ChainMeta, Recorder, RecordingMeta, Start};
 
@@ -331,6 +333,7 @@ impl<'a> Evaluator<'a> {
             renderer_id: renderer_id.as_deref(),
             make,
             renderers: Mutex::new(renderers),
+            clock: PolicyClock::default(),
         };
         let record_all = record == RecordMode::All;
         let started = Instant::now();
@@ -368,6 +371,7 @@ impl<'a> Evaluator<'a> {
             },
             render || record_all,
             record_all,
+            true,
         );
         let new_steps = sink.into_inner().map_err(|_| poisoned())?.steps;
         outcome?;
@@ -380,7 +384,8 @@ impl<'a> Evaluator<'a> {
             new_steps,
             renderer_id.clone(),
             self.scene.control_period(),
-        );
+        )
+        .with_policy_time(job.clock.calls(), job.clock.seconds());
         if let Some(d) = &dir {
             // The scores are saved before any recording is made again: a recording that
             // fails (a full disk) leaves a complete results.json behind its error.
@@ -431,6 +436,8 @@ struct ChainJob<'j, 'a> {
     make: &'j PolicyFactory<'j>,
     /// Renderers lent to workers: at most one per worker thread is ever made.
     renderers: Mutex<Vec<Renderer>>,
+    /// Times the policy's calls while chains are scored (not while they are recorded again).
+    clock: PolicyClock,
 }
 
 impl ChainJob<'_, '_> {
@@ -444,6 +451,7 @@ impl ChainJob<'_, '_> {
         done: impl Fn(ChainResult) -> Result<(), EvalError> + Sync,
         render: bool,
         record: bool,
+        timed: bool,
     ) -> Result<(), EvalError> {
         let next = AtomicUsize::new(0);
         let stop = AtomicBool::new(false);
@@ -469,14 +477,15 @@ impl ChainJob<'_, '_> {
                     }
                     let k = next.fetch_add(1, Ordering::SeqCst);
                     let Some(&i) = chains.get(k) else { break };
-                    let result =
-                        std::panic::catch_unwind(AssertUnwindSafe(|| self.run(i, render, record)))
-                            .unwrap_or_else(|panic| {
-                                Err(EvalError::Panicked {
-                                    index: i,
-                                    message: panic_message(panic.as_ref()),
-                                })
-                            });
+                    let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
+                        self.run(i, render, record, timed)
+                    }))
+                    .unwrap_or_else(|panic| {
+                        Err(EvalError::Panicked {
+                            index: i,
+                            message: panic_message(panic.as_ref()),
+                        })
+                    });
                     if let Err(e) = result.and_then(&done) {
                         fail(k, e);
                         break;
@@ -498,9 +507,15 @@ impl ChainJob<'_, '_> {
         }
     }
 
-    /// Runs chain `i`, rendering the cameras when `render`, and recording it to its file when
-    /// `record`.
-    fn run(&self, i: usize, render: bool, record: bool) -> Result<ChainResult, EvalError> {
+    /// Runs chain `i`, rendering the cameras when `render`, recording it to its file when
+    /// `record`, and timing the policy's calls when `timed`.
+    fn run(
+        &self,
+        i: usize,
+        render: bool,
+        record: bool,
+        timed: bool,
+    ) -> Result<ChainResult, EvalError> {
         let ev = self.ev;
         let chain = &self.list[i];
         let mut policy = (self.make)(i).map_err(|e| EvalError::MakePolicy {
@@ -533,6 +548,7 @@ impl ChainJob<'_, '_> {
                 ChainOptions {
                     recorder: recorder.as_mut(),
                     forced: &[],
+                    clock: timed.then_some(&self.clock),
                 },
             )
             .map_err(chain_err)?;
@@ -619,6 +635,7 @@ impl ChainJob<'_, '_> {
             },
             true,
             true,
+            false,
         )
     }
 }

@@ -112,7 +112,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, EvalError> {
     let period = reports[0].control_period_s;
     let s = score(&results);
     let steps = s.steps;
-    let report = RunReport::new(&id, s, wall, steps, renderer, period);
+    let report = RunReport::new(&id, s, wall, steps, renderer, period).with_policy_time(
+        reports.iter().map(|r| r.policy_calls).sum(),
+        reports.iter().map(|r| r.policy_seconds).sum(),
+    );
     write_results(out, &id, &results, &report)?;
     Ok(Merged {
         report,

@@ -11,7 +11,7 @@ mod report;
 mod run_dir;
 mod score;
 
-pub use chain::{chain_start, run_chain, ChainOptions, ChainResult, EP_LEN};
+pub use chain::{chain_start, run_chain, ChainOptions, ChainResult, PolicyClock, EP_LEN};
 pub use error::EvalError;
 pub use evaluator::{
     chain_seed, Evaluator, Observer, Outcome, PolicyFactory, Progress, RecordMode, RenderMode,
@@ -20,4 +20,5 @@ pub use explain::{explain, Explanation, TaskVerdict};
 pub use merge::{merge, Merged};
 pub use report::{RunId, RunReport};
 pub use run_dir::{read_chains, recording_path};
+pub(crate) use run_dir::{read_report, read_run_id};
 pub use score::{score, Scores, TaskScore};

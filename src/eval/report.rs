@@ -92,6 +92,12 @@ pub struct RunReport {
     pub playtable_version: String,
     /// The scene's control period (s): one control step of simulated time.
     pub control_period_s: f64,
+    /// Policy calls timed by this invocation (summed over shards for a merged run).
+    #[serde(default)]
+    pub policy_calls: u64,
+    /// Wall seconds those calls took.
+    #[serde(default)]
+    pub policy_seconds: f64,
 }
 
 impl RunReport {
@@ -122,6 +128,20 @@ impl RunReport {
             renderer,
             playtable_version: env!("CARGO_PKG_VERSION").to_string(),
             control_period_s,
+            policy_calls: 0,
+            policy_seconds: 0.0,
         }
+    }
+
+    /// Sets the policy's timed calls: `calls` taking `seconds` of wall time.
+    pub fn with_policy_time(mut self, calls: u64, seconds: f64) -> RunReport {
+        self.policy_calls = calls;
+        self.policy_seconds = seconds;
+        self
+    }
+
+    /// Mean wall time per policy call (s), when calls were timed.
+    pub fn policy_seconds_per_call(&self) -> Option<f64> {
+        (self.policy_calls > 0).then(|| self.policy_seconds / self.policy_calls as f64)
     }
 }
