@@ -62,10 +62,12 @@ def check(run, baseline, screenshot, max_animations):
             expect(rate == results["success_rate"][k], f"bar {k + 1}: {rate} vs {results['success_rate'][k]}")
             cell = page.get_attribute(f'#success td[data-k="{k + 1}"]', "data-rate")
             expect(float(cell) == results["success_rate"][k], f"success@{k + 1} cell {cell}")
-            heights.append(bar.bounding_box()["height"])
-        full = max(heights) / max(max(results["success_rate"]), 1e-9)
+            heights.append(float(bar.bounding_box()["height"]))
+        # Drawn in proportion: each bar's height over its rate is the same (a 100% bar's).
+        top = max(results["success_rate"])
+        full = max(heights) / top if top > 0 else 0.0
         for k, h in enumerate(heights):
-            expect(abs(h - full * results["success_rate"][k]) < 1.0, f"bar {k + 1} drawn {h:.1}px high")
+            expect(abs(h - full * results["success_rate"][k]) < 1.0, f"bar {k + 1} drawn {h:.1f} px high")
 
         # Per task: every task of results.json once, with its counts, the worst rate first.
         rows = page.query_selector_all("#tasks tr.task")

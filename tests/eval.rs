@@ -353,3 +353,17 @@ fn a_block_at_rest_on_the_shelf_counts_as_placed() {
     .unwrap();
     assert!(r.completed >= 3, "{:?}", r.failure);
 }
+
+/// Every chain's varied scene D builds: a block [variation] makes larger than CALVIN's rests
+/// higher than the eval spot, as the reset puts it (the layout check once tested the largest
+/// block at the spot's own height, and `eval --vary` stopped at chain 8: "inside the desk").
+#[test]
+fn varied_scenes_build_for_every_chain() {
+    let scene = playtable::sim::Scene::load("D").unwrap();
+    for i in 0..60 {
+        let varied = scene.varied(playtable::eval::chain_seed(0, i));
+        if let Err(e) = playtable::sim::World::new(&varied) {
+            panic!("chain {i}: {e}");
+        }
+    }
+}

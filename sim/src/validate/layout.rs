@@ -51,7 +51,15 @@ impl World {
             let yaw = quat_from_euler([0.0, 0.0, std::f32::consts::FRAC_PI_2]);
             let pose = |p: [f32; 3]| Pose::from_parts(Vector::from(p), yaw);
             for (i, (field, p)) in spots.iter().enumerate() {
-                if let Some(link) = hits(&pose(*p), &block) {
+                // Each block as a reset puts it there: its own size, 2 mm smaller, lifted by
+                // its rest lift (a block scaled by [variation] rests higher or lower than the
+                // spot, which is for CALVIN's size).
+                let inside = self.blocks.iter().find_map(|b| {
+                    let h = b.half_extents.map(|e| e - 0.002);
+                    let lifted = [p[0], p[1], p[2] + b.rest_lift];
+                    hits(&pose(lifted), &Cuboid::new(Vector::new(h[0], h[1], h[2])))
+                });
+                if let Some(link) = inside {
                     out.push((
                         field.to_string(),
                         format!("a block at {p:?} is inside the desk (link `{link}`): expected a free spot on a surface"),
