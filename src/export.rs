@@ -137,7 +137,8 @@ pub fn frames_from(
         .iter()
         .map(|s| label_at(&rec.events, &rec.instructions, *s as u64, total))
         .collect();
-    // Wide enough for the longest label line (at most 64 characters; the rest is clipped).
+    // Wide enough for the longest label line (at most 52 characters, so that frames stay
+    // near the cameras' width; the rest is clipped).
     let chars = labels
         .iter()
         .zip(&steps)
@@ -150,7 +151,7 @@ pub fn frames_from(
         })
         .max()
         .unwrap_or(0)
-        .clamp(40, 64) as u32;
+        .clamp(40, 52) as u32;
     let mut out = Vec::new();
     for (step, l) in steps.into_iter().zip(labels) {
         let mut img = RgbImage::from_pixel(
