@@ -6,22 +6,7 @@ use std::path::Path;
 use crate::eval::recording_path;
 use crate::eval::{ChainResult, RunReport};
 
-fn xml_escape(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            // XML 1.0 cannot hold other control characters at all.
-            c if (c as u32) < 0x20 && !matches!(c, '\t' | '\n' | '\r') => out.push(' '),
-            c => out.push(c),
-        }
-    }
-    out
-}
+use super::escape as xml_escape;
 
 /// JUnit XML: a `testsuite` for the run, a `testcase` per chain (time: simulated seconds), a
 /// `failure` on each chain that did not finish its five subtasks, naming the failed subtask,
