@@ -249,7 +249,8 @@ pub struct DeskParts {
     pub brake_force: f32,
     /// Spring-return force limit (N) of the button.
     pub button_force: f32,
-    /// Spring stiffness of the button (N/m) before the force limit.
+    /// Spring stiffness of the button (N/m) before the force limit; the spring is preloaded by
+    /// the button's weight, so it rests at 0.
     pub button_stiffness: f32,
     /// Link names for contact reports (the desk top, the shelf, the drawer).
     pub links: Vec<String>,

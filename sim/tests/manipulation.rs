@@ -190,3 +190,20 @@ fn push_the_switch_up_turns_the_bulb_on() {
         "bulb should be on with the switch at {switch}"
     );
 }
+
+/// The button rests at 0 as CALVIN's servo holds it (a spring alone sagged 0.75 mm under the
+/// button's weight in scene D), in every bundled scene.
+#[test]
+fn the_button_rests_at_zero() {
+    for name in Scene::bundled_names() {
+        let mut w = World::new(&Scene::load(name).unwrap()).unwrap();
+        for _ in 0..30 {
+            w.step(&Action::JointRel([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]));
+        }
+        let rest = w.scene_obs()[2];
+        assert!(
+            rest.abs() < 1e-5,
+            "scene {name}: the button rests at {rest} m"
+        );
+    }
+}

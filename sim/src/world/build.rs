@@ -235,9 +235,38 @@ impl World {
             data.set_motor_max_force(axis, parts.brake_force);
         }
         {
+            // CALVIN's button is a pybullet servo held at 0 (force 4 N), which rests exactly at
+            // its target under the button's weight; a spring sags by weight / stiffness (0.75
+            // mm in scene D). So the spring's rest is set that far above 0: it rests at 0.
+            let weight = phys
+                .multibody_joints
+                .get(desk.button)
+                .and_then(|(mb, link)| {
+                    let l = mb.link(link)?;
+                    // Before the first step the URDF's inertial is still the body's
+                    // additional mass, not yet folded into its mass.
+                    let mprops = phys.bodies.get(l.rigid_body_handle())?.mass_properties();
+                    let added = match mprops.additional_local_mprops.as_deref() {
+                        Some(RigidBodyAdditionalMassProps::MassProps(m)) => m.mass(),
+                        Some(RigidBodyAdditionalMassProps::Mass(m)) => *m,
+                        None => 0.0,
+                    };
+                    let mass = mprops.local_mprops.mass() + added;
+                    let parent = l
+                        .parent_id()
+                        .and_then(|p| mb.link(p))
+                        .and_then(|p| phys.bodies.get(p.rigid_body_handle()))
+                        .map(|b| *b.rotation())
+                        .unwrap_or(Rotation::IDENTITY);
+                    // The load along the joint's travel (its axis points the way a press goes).
+                    let axis = parent * (l.joint().data.local_frame1.rotation * Vector::X);
+                    Some(mass * phys.gravity.dot(axis))
+                })
+                .unwrap_or(0.0);
             let (data, axis) = joints::data_mut(&mut phys.multibody_joints, desk.button);
             data.set_motor_model(axis, MotorModel::ForceBased);
-            data.set_motor_position(axis, 0.0, parts.button_stiffness, 20.0);
+            let rest = -weight / parts.button_stiffness.max(1e-6);
+            data.set_motor_position(axis, rest, parts.button_stiffness, 20.0);
             data.set_motor_max_force(axis, parts.button_force);
         }
 
