@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds the Python package into a virtualenv under the build folder and runs its tests.
-# Needs PyPI (maturin, numpy, gymnasium, pytest) the first time; later runs reuse the venv.
+# Needs PyPI (maturin, numpy, gymnasium, pytest, websockets, msgpack, openpi-client) the first time; later runs reuse the venv.
 # PLAYTABLE_BIN names the CLI the tests compare against (default: the debug build).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,7 +10,10 @@ if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
 fi
 "$venv/bin/python" -m pip install -q --disable-pip-version-check \
-  "maturin>=1.7,<2" "numpy>=1.21" "gymnasium>=0.29" "pytest>=7"
+  "maturin>=1.7,<2" "numpy>=1.21" "gymnasium>=0.29" "pytest>=7" "websockets>=13" "msgpack>=1"
+# openpi's client, for the remote-policy tests (its msgpack_numpy is what openpi servers speak).
+# Without its dependencies: it pins numpy<2 and dm-tree, which its msgpack_numpy does not use.
+"$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps "openpi-client==0.1.2"
 export VIRTUAL_ENV="$venv"
 export PATH="$venv/bin:$PATH"
 (cd python && maturin develop --locked --quiet 2>&1 | grep -v "^📦\|^🔗\|^🐍\|^📡" || true)

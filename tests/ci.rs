@@ -246,8 +246,12 @@ fn shards_from_kubernetes_and_slurm_environments_merge_into_the_whole_run() {
     let read = |d: &str, f: &str| std::fs::read(dir.path().join(d).join(f)).unwrap();
     let untimed = |d: &str| {
         let mut v: serde_json::Value = serde_json::from_slice(&read(d, "results.json")).unwrap();
-        for k in ["wall_seconds", "steps_per_second", "policy_seconds"] {
+        for k in ["wall_seconds", "steps_per_second"] {
             v.as_object_mut().unwrap().remove(k);
+        }
+        // Wall times differ; what was counted does not.
+        for k in ["policy_time", "simulator_time"] {
+            v[k] = serde_json::json!({ "calls": v[k]["calls"] });
         }
         v
     };

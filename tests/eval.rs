@@ -237,8 +237,12 @@ fn three_shards_merge_into_the_unsharded_run() {
     );
     let strip = |d: &str| {
         let mut v: serde_json::Value = serde_json::from_str(&read(d, "results.json")).unwrap();
-        for k in ["wall_seconds", "steps_per_second", "policy_seconds"] {
+        for k in ["wall_seconds", "steps_per_second"] {
             v.as_object_mut().unwrap().remove(k);
+        }
+        // Wall times differ; what was counted does not.
+        for k in ["policy_time", "simulator_time"] {
+            v[k] = serde_json::json!({ "calls": v[k]["calls"] });
         }
         v
     };

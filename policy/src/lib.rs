@@ -5,13 +5,20 @@
 //! the simulator for privileged policies) and the instruction, and returns one of the four
 //! action forms.
 
+mod chunk;
 mod expert;
+#[cfg(feature = "onnx")]
+pub mod onnx;
+pub mod remote;
+mod spec;
 
 use playtable_sim::{Action, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+pub use chunk::{ChunkSpec, ACTION_TYPES};
 pub use expert::{DeskGeometry, ExpertTuning, Scripted};
+pub use spec::{LoadError, OnnxOptions, PolicyMaker, PolicySpec};
 
 /// One camera image.
 #[derive(Debug, Clone, Copy)]
@@ -61,6 +68,32 @@ pub trait Policy: Send {
     ) -> Result<Action, PolicyError> {
         Ok(self.step(obs, instruction))
     }
+    /// The actions for the next steps: one, or a chunk that the runner executes in order
+    /// before it asks again (a new subtask drops what is left of it). Each executed action
+    /// is what recordings and `replay --verify` see. The default is one action from
+    /// [`Policy::try_step`].
+    fn try_chunk(
+        &mut self,
+        obs: &Observation<'_>,
+        instruction: &str,
+    ) -> Result<Vec<Action>, PolicyError> {
+        Ok(vec![self.try_step(obs, instruction)?])
+    }
+}
+
+/// [`Policy::step`] of a policy that implements [`Policy::try_chunk`]: the first action of its
+/// chunk, or holding still when it fails (the runner calls `try_chunk`, which reports the
+/// failure; this is for callers that want one action).
+pub fn first_action<P: Policy + ?Sized>(
+    policy: &mut P,
+    obs: &Observation<'_>,
+    instruction: &str,
+) -> Action {
+    policy
+        .try_chunk(obs, instruction)
+        .ok()
+        .and_then(|c| c.into_iter().next())
+        .unwrap_or_else(Action::hold)
 }
 
 /// Why a policy gave no action.

@@ -74,7 +74,11 @@ def evaluate(
     """Runs CALVIN's long-horizon protocol with ``policy`` and returns the ``results.json`` dict.
 
     ``policy`` has CALVIN's interface: ``reset()`` before each subtask and ``step(obs,
-    instruction)`` returning 7 numbers (relative action) or ``{"type": ..., "action": [...]}``.
+    instruction)`` returning 7 numbers (relative action), ``{"type": ..., "action": [...]}``,
+    or a chunk of such actions (a list, a ``[K, 7]`` array) executed in order before ``step``
+    is called again (a new subtask drops what is left). ``policy`` may also be a policy name
+    as ``playtable eval --policy`` takes it (``"scripted"``, ``"onnx:model.onnx"``), run in
+    Rust without Python in the loop.
     ``obs`` holds ``robot_obs``, ``scene_obs`` and, unless the policy sets ``needs_images =
     False``, ``rgb_obs`` / ``depth_obs``. With ``jobs > 1`` pass a callable (e.g. the class)
     that makes one policy per chain. ``out`` keeps ``chains.jsonl``, ``results.json`` and the

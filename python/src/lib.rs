@@ -79,6 +79,30 @@ fn parse_action(obj: &Bound<'_, PyAny>) -> PyResult<Action> {
     Action::from_parts("cartesian_rel", &values).map_err(value_error)
 }
 
+/// Reads a policy's answer that may be a chunk: one action (as [`parse_action`] reads it),
+/// or a sequence of them (a list of actions, a [K, 7] array) executed in order.
+fn parse_chunk(obj: &Bound<'_, PyAny>) -> PyResult<Vec<Action>> {
+    if let Ok(one) = parse_action(obj) {
+        return Ok(vec![one]);
+    }
+    let items: Vec<Bound<'_, PyAny>> = obj
+        .try_iter()
+        .and_then(|it| it.collect::<PyResult<Vec<_>>>())
+        .map_err(|_| {
+            value_error(
+                "an action is 7 numbers (relative: dx dy dz drx dry drz gripper), {\"type\": ..., \"action\": [...]}, or a chunk: a list of them",
+            )
+        })?;
+    if items.is_empty() {
+        return Err(value_error("the policy returned an empty chunk of actions"));
+    }
+    items
+        .iter()
+        .enumerate()
+        .map(|(i, a)| parse_action(a).map_err(|e| value_error(format!("chunk action {i}: {e}"))))
+        .collect()
+}
+
 /// The simulated play table of one scene, with its cameras when built with `render=True`.
 #[pyclass(unsendable, module = "playtable._playtable")]
 struct World {
@@ -267,19 +291,18 @@ impl Policy for PyPolicy {
     }
 
     fn step(&mut self, obs: &Observation<'_>, instruction: &str) -> Action {
-        self.try_step(obs, instruction)
-            .unwrap_or_else(|_| Action::hold())
+        playtable::policy::first_action(self, obs, instruction)
     }
 
-    fn try_step(
+    fn try_chunk(
         &mut self,
         obs: &Observation<'_>,
         instruction: &str,
-    ) -> Result<Action, PolicyError> {
+    ) -> Result<Vec<Action>, PolicyError> {
         if self.shared.cancel.load(Ordering::SeqCst) {
             return Err(PolicyError("the evaluation was stopped".into()));
         }
-        let r = Python::with_gil(|py| -> PyResult<Action> {
+        let r = Python::with_gil(|py| -> PyResult<Vec<Action>> {
             let d = PyDict::new(py);
             d.set_item("robot_obs", f32_array(py, obs.robot_obs))?;
             d.set_item("scene_obs", f32_array(py, obs.scene_obs))?;
@@ -287,7 +310,7 @@ impl Policy for PyPolicy {
                 add_images(py, &d, obs.cameras)?;
             }
             let answer = self.obj.bind(py).call_method1("step", (d, instruction))?;
-            parse_action(&answer)
+            parse_chunk(&answer)
         });
         r.map_err(|e| self.fail(e, "step"))
     }
@@ -340,11 +363,13 @@ fn evaluate<'py>(
             )))
         }
     };
+    // A policy by name, as `--policy` names it (built in, onnx:PATH), runs in Rust.
+    let spec: Option<String> = policy.extract::<String>().ok();
     // A class is a factory even though it has a `step` attribute.
-    let is_policy = policy.hasattr("step")? && !policy.is_instance_of::<PyType>();
-    if !is_policy && !policy.is_callable() {
+    let is_policy = spec.is_none() && policy.hasattr("step")? && !policy.is_instance_of::<PyType>();
+    if spec.is_none() && !is_policy && !policy.is_callable() {
         return Err(value_error(
-            "policy: expected an object with step(obs, instruction), or a callable that makes one per chain",
+            "policy: expected an object with step(obs, instruction), a callable that makes one per chain, or a policy name (\"scripted\", \"onnx:PATH\")",
         ));
     }
     if is_policy && jobs > 1 {
@@ -388,8 +413,12 @@ fn evaluate<'py>(
                 .map_err(|e| PolicyError(e.to_string()))
         })
     };
-    let mut evaluator = Evaluator::new(scene_obj, scene)
-        .policy(name, make)
+    let mut evaluator = Evaluator::new(scene_obj, scene);
+    evaluator = match &spec {
+        Some(spec) => evaluator.named(spec),
+        None => evaluator.policy(name, make),
+    };
+    evaluator = evaluator
         .seed(seed)
         .jobs(jobs.max(1))
         .record(if temp { RecordMode::None } else { record }, max_recordings)

@@ -48,6 +48,29 @@ impl Action {
         Action::CartesianRel([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
     }
 
+    /// The action's type name and numbers, as [`Action::from_parts`] takes them back (and
+    /// action files spell them: `{"type": ..., "action": [...]}`).
+    pub fn to_parts(&self) -> (&'static str, Vec<f32>) {
+        match self {
+            Action::CartesianRel(v) => ("cartesian_rel", v.to_vec()),
+            Action::CartesianAbs {
+                position,
+                orientation,
+                gripper,
+            } => {
+                let mut v = position.to_vec();
+                match orientation {
+                    Orientation::Euler(e) => v.extend_from_slice(e),
+                    Orientation::Quaternion(q) => v.extend_from_slice(q),
+                }
+                v.push(*gripper);
+                ("cartesian_abs", v)
+            }
+            Action::JointRel(v) => ("joint_rel", v.to_vec()),
+            Action::JointAbs(v) => ("joint_abs", v.to_vec()),
+        }
+    }
+
     /// Builds an action from its type name and numbers, checking length, finiteness and
     /// magnitude: every number within ±[`ACTION_LIMIT`], checked before the conversion to the
     /// simulator's `f32` (where 1e308 would become infinity and wedge the target pose).
@@ -200,6 +223,30 @@ fn shown(v: &serde_json::Value) -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn parts_round_trip() {
+        let all = [
+            Action::CartesianRel([0.1, -0.2, 0.3, 0.0, 0.5, -1.0, 1.0]),
+            Action::CartesianAbs {
+                position: [0.1, 0.2, 0.3],
+                orientation: Orientation::Euler([3.1, 0.0, 1.5]),
+                gripper: -1.0,
+            },
+            Action::CartesianAbs {
+                position: [0.1, 0.2, 0.3],
+                orientation: Orientation::Quaternion([0.0, 0.0, 0.0, 1.0]),
+                gripper: 1.0,
+            },
+            Action::JointRel([0.01; 8]),
+            Action::JointAbs([0.5; 8]),
+        ];
+        for a in all {
+            let (kind, v) = a.to_parts();
+            let wide: Vec<f64> = v.iter().map(|x| f64::from(*x)).collect();
+            assert_eq!(Action::from_parts(kind, &wide).unwrap(), a);
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -67,7 +67,8 @@ struct EvalArgs {
     /// Bundled scene name or path.
     #[arg(long, default_value = "D")]
     scene: String,
-    /// Built-in policy: scripted, noop, random.
+    /// The policy: built in (scripted, noop, random) or an ONNX model,
+    /// onnx:PATH[,action_type=T][,execute=N][,embeddings=FILE] (docs/policies.md).
     #[arg(long, default_value = "scripted")]
     policy: String,
     #[command(flatten)]
@@ -146,7 +147,7 @@ impl EvalArgs {
                 .unwrap_or(1)
         });
         let mut evaluator = Evaluator::new(scene, &self.scene)
-            .built_in(&self.policy)
+            .named(&self.policy)
             .seed(self.list.seed)
             .jobs(jobs)
             .shard(self.shard)

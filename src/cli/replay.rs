@@ -21,7 +21,8 @@ pub struct ReplayCommand {
     /// Apply the recorded actions up to this control step, then let `--policy` act.
     #[arg(long, requires = "policy")]
     from: Option<u64>,
-    /// Built-in policy that continues from `--from`: scripted, noop, random.
+    /// The policy that continues from `--from`, as `eval --policy` names it: scripted, noop,
+    /// random, onnx:PATH[,...].
     #[arg(long, requires = "from")]
     policy: Option<String>,
     /// Record the continued chain to this file.
@@ -105,17 +106,9 @@ fn replay_from(
         state: chain_meta.state,
         tasks: chain_meta.tasks.clone(),
     };
-    let mut policy = playtable::policy::built_in(
-        policy_name,
-        playtable::eval::chain_seed(rec.meta.seed, chain_meta.index),
-    )
-    .with_context(|| {
-        format!(
-            "unknown policy `{policy_name}`: expected one of {}",
-            playtable::policy::BUILT_IN.join(", ")
-        )
-    })?;
-    let mut env = Env::new(&scene, record.is_some())?;
+    let mut policy = playtable::policy::PolicyMaker::named(policy_name)?
+        .make(playtable::eval::chain_seed(rec.meta.seed, chain_meta.index));
+    let mut env = Env::new(&scene, record.is_some() || policy.needs_images())?;
     let mut recorder = match record {
         Some(path) => {
             let meta = playtable::record::RecordingMeta {

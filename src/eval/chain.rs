@@ -2,15 +2,16 @@
 //! symbolic state, then up to five subtasks of at most 360 steps each, the requested task
 //! checked after every step, stopping at the first failure, never resetting in between.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::collections::VecDeque;
 use std::time::Instant;
 
-use playtable_policy::{CameraObs, Observation, Policy};
+use playtable_policy::{CameraObs, Observation, Policy, PolicyError};
 use playtable_sim::chains::{self, Chain, SymState};
 use playtable_sim::{Action, StabilityLimits, TaskTable, Verdict, World};
 use serde::{Deserialize, Serialize};
 
-use crate::env::{Env, EnvError};
+use super::PolicyClock;
+use crate::env::{CameraImage, Env, EnvError};
 use crate::record::Recorder;
 
 /// Control steps per subtask (CALVIN's EP_LEN).
@@ -97,35 +98,8 @@ pub struct ChainOptions<'a> {
     pub recorder: Option<&'a mut Recorder>,
     /// Applied instead of the policy's actions for the first `forced.len()` control steps.
     pub forced: &'a [Action],
-    /// Counts the policy's calls and the wall time they take.
+    /// Times the policy's calls and the simulator's steps.
     pub clock: Option<&'a PolicyClock>,
-}
-
-/// The policy's calls and the wall time spent in them, summed over the chains (and worker
-/// threads) of a run. Wall time is never part of a chain's result, which must not depend on
-/// the machine: it goes to `results.json` only.
-#[derive(Debug, Default)]
-pub struct PolicyClock {
-    calls: AtomicU64,
-    nanos: AtomicU64,
-}
-
-impl PolicyClock {
-    fn add(&self, took: std::time::Duration) {
-        self.calls.fetch_add(1, Ordering::Relaxed);
-        let nanos = u64::try_from(took.as_nanos()).unwrap_or(u64::MAX);
-        self.nanos.fetch_add(nanos, Ordering::Relaxed);
-    }
-
-    /// Calls counted.
-    pub fn calls(&self) -> u64 {
-        self.calls.load(Ordering::Relaxed)
-    }
-
-    /// Wall seconds spent in them.
-    pub fn seconds(&self) -> f64 {
-        self.nanos.load(Ordering::Relaxed) as f64 * 1e-9
-    }
 }
 
 /// Runs one chain in `env`, reset to the chain's start: a fresh world per chain, so that
@@ -159,10 +133,13 @@ pub fn run_chain(
     // Control steps since the reset, over all subtasks: the recording's clock.
     let mut t: u64 = 0;
     let mut images = env.images()?;
+    // What is left of the policy's last chunk; a new subtask drops it.
+    let mut queued: VecDeque<Action> = VecDeque::new();
     for (subtask, name) in chain.tasks.iter().enumerate() {
         let Some(task) = table.get(name) else { break };
         result.instructions.push(task.instruction.clone());
         policy.reset();
+        queued.clear();
         if let Some(rec) = recorder.as_deref_mut() {
             rec.subtask(t, subtask, name, &task.instruction)?;
         }
@@ -176,44 +153,44 @@ pub fn run_chain(
             }
             let action = match forced.get(t as usize) {
                 Some(a) => *a,
-                None => {
-                    let r = env.world.robot_obs();
-                    let s = env.world.scene_obs();
-                    let views: Vec<CameraObs<'_>> = images.iter().map(|im| im.view()).collect();
-                    let obs = Observation {
-                        robot_obs: &r,
-                        scene_obs: &s,
-                        cameras: &views,
-                        world: &env.world,
-                    };
-                    let started = clock.map(|_| Instant::now());
-                    let action = policy.try_step(&obs, &task.instruction);
-                    if let (Some(c), Some(t0)) = (clock, started) {
-                        c.add(t0.elapsed());
-                    }
-                    action.map_err(|e| EnvError::Policy {
-                        subtask: subtask + 1,
-                        task: name.clone(),
-                        step: step - 1,
-                        message: e.0,
-                    })?
-                }
+                None => next_action(
+                    &mut queued,
+                    policy,
+                    &env.world,
+                    &images,
+                    &task.instruction,
+                    clock,
+                )
+                .map_err(|e| EnvError::Policy {
+                    subtask: subtask + 1,
+                    task: name.clone(),
+                    step: step - 1,
+                    message: e.0,
+                })?,
             };
             if let Some(rec) = recorder.as_deref_mut() {
                 rec.action(t, &action)?;
             }
+            let started = clock.map(|_| Instant::now());
             env.step(&action);
             t += 1;
             used = step;
             if let Err(u) = env.world.check_stable(&limits) {
                 // The chain ends here; the images are not rendered from a state that blew
                 // up (a recording's last frame is the one before).
+                if let (Some(c), Some(t0)) = (clock, started) {
+                    c.simulator.add(t0.elapsed());
+                }
                 last_reason = u.to_string();
                 result.unstable = Some(last_reason.clone());
                 break;
             }
             images = env.images()?;
-            match task.check.evaluate(&start, &env.world.snapshot())? {
+            let verdict = task.check.evaluate(&start, &env.world.snapshot())?;
+            if let (Some(c), Some(t0)) = (clock, started) {
+                c.simulator.add(t0.elapsed());
+            }
+            match verdict {
                 Verdict::Done => {
                     done = true;
                     break;
@@ -237,6 +214,39 @@ pub fn run_chain(
         rec.outcome(&result)?;
     }
     Ok(result)
+}
+
+/// The next action of a policy that may answer in chunks: what is left of its last chunk, or
+/// a new chunk asked of it with the current observation (the call timed on `clock`).
+pub(crate) fn next_action(
+    queued: &mut VecDeque<Action>,
+    policy: &mut dyn Policy,
+    world: &World,
+    images: &[CameraImage],
+    instruction: &str,
+    clock: Option<&PolicyClock>,
+) -> Result<Action, PolicyError> {
+    if let Some(a) = queued.pop_front() {
+        return Ok(a);
+    }
+    let r = world.robot_obs();
+    let s = world.scene_obs();
+    let views: Vec<CameraObs<'_>> = images.iter().map(|im| im.view()).collect();
+    let obs = Observation {
+        robot_obs: &r,
+        scene_obs: &s,
+        cameras: &views,
+        world,
+    };
+    let started = clock.map(|_| Instant::now());
+    let chunk = policy.try_chunk(&obs, instruction);
+    if let (Some(c), Some(t0)) = (clock, started) {
+        c.policy.add(t0.elapsed());
+    }
+    queued.extend(chunk?);
+    queued
+        .pop_front()
+        .ok_or_else(|| PolicyError("the policy returned an empty chunk of actions".into()))
 }
 
 /// The reset vectors of a chain's initial symbolic state (spec 6.5).

@@ -8,9 +8,10 @@ use crate::record::RecordError;
 /// Errors of [`crate::eval::Evaluator`] and [`crate::eval::merge`].
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
-    /// No built-in policy has this name.
-    #[error("unknown policy `{0}`: expected one of {known}", known = playtable_policy::BUILT_IN.join(", "))]
-    UnknownPolicy(String),
+    /// The named policy could not be loaded (an unknown name, a model that does not load or
+    /// is outside the contract).
+    #[error(transparent)]
+    LoadPolicy(#[from] playtable_policy::LoadError),
     /// The policy factory failed for a chain.
     #[error("chain {index}: making the policy: {message}")]
     MakePolicy {

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use playtable_policy::{Policy, PolicyError};
+use playtable_policy::{Policy, PolicyError, PolicyMaker};
 use playtable_render::Renderer;
 use playtable_sim::chains::{self, Chain};
 use playtable_sim::{Scene, TaskTable};
@@ -88,7 +88,7 @@ pub struct Outcome {
 }
 
 enum PolicySource<'a> {
-    BuiltIn(String),
+    Named(String),
     Custom(Box<PolicyFactory<'a>>),
 }
 
@@ -143,7 +143,7 @@ impl<'a> Evaluator<'a> {
             scene,
             scene_spec: scene_spec.into(),
             policy_name: "scripted".into(),
-            policy: PolicySource::BuiltIn("scripted".into()),
+            policy: PolicySource::Named("scripted".into()),
             chains: ChainSource::Generated(1000),
             seed: 0,
             jobs: 1,
@@ -157,11 +157,18 @@ impl<'a> Evaluator<'a> {
         }
     }
 
-    /// A built-in policy (`scripted`, `noop`, `random`), seeded per chain from the run seed.
-    pub fn built_in(mut self, name: &str) -> Self {
-        self.policy_name = name.to_string();
-        self.policy = PolicySource::BuiltIn(name.to_string());
+    /// A policy by name, as `--policy` names it: built in (`scripted`, `noop`, `random`,
+    /// seeded per chain from the run seed) or `onnx:PATH[,KEY=VALUE...]`
+    /// ([`playtable_policy::PolicySpec`]). It is loaded once, when the run starts.
+    pub fn named(mut self, spec: &str) -> Self {
+        self.policy_name = spec.to_string();
+        self.policy = PolicySource::Named(spec.to_string());
         self
+    }
+
+    /// A built-in policy (`scripted`, `noop`, `random`); the same as [`Evaluator::named`].
+    pub fn built_in(self, name: &str) -> Self {
+        self.named(name)
     }
 
     /// A policy of one's own, named `name` in the outputs: `make(index)` makes chain
@@ -247,18 +254,18 @@ impl<'a> Evaluator<'a> {
             ChainSource::List(l) => l.clone(),
         };
         let seed = self.seed;
-        let built_in;
-        let make: &PolicyFactory<'_> = match &self.policy {
-            PolicySource::BuiltIn(name) => {
-                if playtable_policy::built_in(name, 0).is_none() {
-                    return Err(EvalError::UnknownPolicy(name.clone()));
-                }
-                built_in = move |i: usize| -> Result<Box<dyn Policy>, PolicyError> {
-                    playtable_policy::built_in(name, chain_seed(seed, i))
-                        .ok_or_else(|| PolicyError(format!("unknown policy `{name}`")))
-                };
-                &built_in
+        let maker = match &self.policy {
+            PolicySource::Named(spec) => Some(PolicyMaker::named(spec)?),
+            PolicySource::Custom(_) => None,
+        };
+        let named = |i: usize| -> Result<Box<dyn Policy>, PolicyError> {
+            match &maker {
+                Some(m) => Ok(m.make(chain_seed(seed, i))),
+                None => Err(PolicyError("no policy was loaded".into())),
             }
+        };
+        let make: &PolicyFactory<'_> = match &self.policy {
+            PolicySource::Named(_) => &named,
             PolicySource::Custom(f) => f.as_ref(),
         };
         if self.vary && self.scene.variation.is_none() {
@@ -281,6 +288,7 @@ impl<'a> Evaluator<'a> {
             scene: self.scene.name.clone(),
             scene_hash: self.scene.content_hash()?,
             policy: self.policy_name.clone(),
+            policy_hash: maker.as_ref().and_then(PolicyMaker::content_hash),
             seed,
             chains: list.len(),
             chain_list_hash: playtable_sim::hash::Fnv1a::default()
@@ -385,7 +393,7 @@ impl<'a> Evaluator<'a> {
             renderer_id.clone(),
             self.scene.control_period(),
         )
-        .with_policy_time(job.clock.calls(), job.clock.seconds());
+        .with_times(job.clock.policy.summary(), job.clock.simulator.summary());
         if let Some(d) = &dir {
             // The scores are saved before any recording is made again: a recording that
             // fails (a full disk) leaves a complete results.json behind its error.

@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use super::run_dir::{lock, read_chains, read_report, read_run_id, write_results};
-use super::{score, ChainResult, EvalError, RunId, RunReport};
+use super::{score, ChainResult, EvalError, RunId, RunReport, TimeSummary};
 
 /// What a merge gives back: the combined report and every chain in index order.
 #[derive(Debug, Clone)]
@@ -112,9 +112,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Merged, EvalError> {
     let period = reports[0].control_period_s;
     let s = score(&results);
     let steps = s.steps;
-    let report = RunReport::new(&id, s, wall, steps, renderer, period).with_policy_time(
-        reports.iter().map(|r| r.policy_calls).sum(),
-        reports.iter().map(|r| r.policy_seconds).sum(),
+    let report = RunReport::new(&id, s, wall, steps, renderer, period).with_times(
+        TimeSummary::sum(reports.iter().map(|r| &r.policy_time)),
+        TimeSummary::sum(reports.iter().map(|r| &r.simulator_time)),
     );
     write_results(out, &id, &results, &report)?;
     Ok(Merged {

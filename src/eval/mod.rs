@@ -10,8 +10,10 @@ mod merge;
 mod report;
 mod run_dir;
 mod score;
+mod timing;
 
-pub use chain::{chain_start, run_chain, ChainOptions, ChainResult, PolicyClock, EP_LEN};
+pub(crate) use chain::next_action;
+pub use chain::{chain_start, run_chain, ChainOptions, ChainResult, EP_LEN};
 pub use error::EvalError;
 pub use evaluator::{
     chain_seed, Evaluator, Observer, Outcome, PolicyFactory, Progress, RecordMode, RenderMode,
@@ -22,3 +24,4 @@ pub use report::{RunId, RunReport};
 pub use run_dir::{read_chains, recording_path};
 pub(crate) use run_dir::{read_report, read_run_id};
 pub use score::{score, Scores, TaskScore};
+pub use timing::{PolicyClock, TimeSummary, Timer};

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::timing::TimeSummary;
+
 use super::Scores;
 
 /// What identifies a run: resumed and merged outputs must agree on all of it.
@@ -13,6 +15,10 @@ pub struct RunId {
     pub scene_hash: String,
     /// Policy name.
     pub policy: String,
+    /// FNV-1a hash of the policy's files (an ONNX model and its embeddings), so a resumed
+    /// run refuses a changed model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy_hash: Option<String>,
     /// Run seed.
     pub seed: u64,
     /// Chains in the full list.
@@ -45,6 +51,11 @@ impl RunId {
             other.scene_hash.clone(),
         );
         differ("policy", self.policy.clone(), other.policy.clone());
+        differ(
+            "policy hash",
+            self.policy_hash.clone().unwrap_or_else(|| "none".into()),
+            other.policy_hash.clone().unwrap_or_else(|| "none".into()),
+        );
         differ("seed", self.seed.to_string(), other.seed.to_string());
         differ("chains", self.chains.to_string(), other.chains.to_string());
         differ(
@@ -92,12 +103,13 @@ pub struct RunReport {
     pub playtable_version: String,
     /// The scene's control period (s): one control step of simulated time.
     pub control_period_s: f64,
-    /// Policy calls timed by this invocation (summed over shards for a merged run).
+    /// The policy's calls timed by this invocation (one per action or chunk it returned;
+    /// summed over shards for a merged run): count, wall seconds, mean, p50, p99.
     #[serde(default)]
-    pub policy_calls: u64,
-    /// Wall seconds those calls took.
+    pub policy_time: TimeSummary,
+    /// The simulator's control steps timed alongside (physics, cameras, task check).
     #[serde(default)]
-    pub policy_seconds: f64,
+    pub simulator_time: TimeSummary,
 }
 
 impl RunReport {
@@ -128,20 +140,20 @@ impl RunReport {
             renderer,
             playtable_version: env!("CARGO_PKG_VERSION").to_string(),
             control_period_s,
-            policy_calls: 0,
-            policy_seconds: 0.0,
+            policy_time: TimeSummary::default(),
+            simulator_time: TimeSummary::default(),
         }
     }
 
-    /// Sets the policy's timed calls: `calls` taking `seconds` of wall time.
-    pub fn with_policy_time(mut self, calls: u64, seconds: f64) -> RunReport {
-        self.policy_calls = calls;
-        self.policy_seconds = seconds;
+    /// Sets the timed policy calls and simulator steps.
+    pub fn with_times(mut self, policy: TimeSummary, simulator: TimeSummary) -> RunReport {
+        self.policy_time = policy;
+        self.simulator_time = simulator;
         self
     }
 
     /// Mean wall time per policy call (s), when calls were timed.
     pub fn policy_seconds_per_call(&self) -> Option<f64> {
-        (self.policy_calls > 0).then(|| self.policy_seconds / self.policy_calls as f64)
+        (self.policy_time.calls > 0).then_some(self.policy_time.mean_seconds)
     }
 }

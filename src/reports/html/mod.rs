@@ -313,15 +313,27 @@ fn identity(h: &mut String, data: &PageData) {
         "policy time",
         match r.policy_seconds_per_call() {
             Some(t) => format!(
-                "{:.3} ms per call over {} calls ({:.1} s, {:.0}% of the wall time)",
+                "{:.3} ms per call (p50 {:.3}, p99 {:.3}) over {} calls ({:.1} s)",
                 t * 1e3,
-                r.policy_calls,
-                r.policy_seconds,
-                100.0 * r.policy_seconds / r.wall_seconds.max(1e-9)
+                r.policy_time.p50_seconds * 1e3,
+                r.policy_time.p99_seconds * 1e3,
+                r.policy_time.calls,
+                r.policy_time.seconds,
             ),
             None => "not measured".into(),
         },
     ));
+    if r.simulator_time.calls > 0 {
+        rows.push((
+            "simulator time",
+            format!(
+                "{:.3} ms per step (p50 {:.3}, p99 {:.3}; physics, cameras, task check)",
+                r.simulator_time.mean_seconds * 1e3,
+                r.simulator_time.p50_seconds * 1e3,
+                r.simulator_time.p99_seconds * 1e3,
+            ),
+        ));
+    }
     rows.push((
         "simulated time",
         format!("{:.0} s", s.steps as f64 * r.control_period_s),
@@ -442,9 +454,10 @@ fn failures(h: &mut String, data: &PageData) {
     }
 }
 
-/// The built-in policy a replay command continues with: the run's own when it is built in.
+/// The policy a replay command continues with: the run's own when `--policy` can name it
+/// (built in, an ONNX model), else the scripted expert.
 fn replay_policy(policy: &str) -> &str {
-    if playtable_policy::BUILT_IN.contains(&policy) {
+    if playtable_policy::PolicySpec::parse(policy).is_ok() {
         policy
     } else {
         "scripted"

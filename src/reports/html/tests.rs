@@ -24,6 +24,7 @@ fn data(chains: Vec<ChainResult>, baseline: Option<Baseline>) -> PageData {
         scene: "D".into(),
         scene_hash: "abc".into(),
         policy: "my <policy>".into(),
+        policy_hash: None,
         seed: 3,
         chains: chains.len(),
         chain_list_hash: "def".into(),
