@@ -83,6 +83,73 @@ fn rollout_writes_one_line_per_step_and_is_reproducible() {
 }
 
 #[test]
+fn rollout_runs_a_policy_until_its_task_is_done_and_the_actions_replay() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("policy.jsonl");
+    let o = playtable(&[
+        "rollout",
+        "--policy",
+        "scripted",
+        "--task",
+        "open_drawer",
+        "--seed",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("open_drawer: done after"),
+        "{}",
+        stderr(&o)
+    );
+    let text = std::fs::read_to_string(&out).unwrap();
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    // Stops at the step the check passes.
+    assert!(lines.len() < 360);
+    assert_eq!(lines.last().unwrap()["task_done"], true);
+    assert!(lines[..lines.len() - 1]
+        .iter()
+        .all(|l| l["task_done"] == false));
+    // The executed actions, as an action file, give the same states from the same reset.
+    let actions: String = lines.iter().map(|l| format!("{}\n", l["action"])).collect();
+    let file = write(dir.path(), "actions.jsonl", &actions);
+    let again = dir.path().join("again.jsonl");
+    let o = playtable(&[
+        "rollout",
+        "--actions",
+        &file,
+        "--seed",
+        "3",
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for (a, b) in text
+        .lines()
+        .zip(std::fs::read_to_string(&again).unwrap().lines())
+    {
+        let a: serde_json::Value = serde_json::from_str(a).unwrap();
+        let b: serde_json::Value = serde_json::from_str(b).unwrap();
+        assert_eq!(a["robot_obs"], b["robot_obs"]);
+        assert_eq!(a["scene_obs"], b["scene_obs"]);
+    }
+    // The two modes exclude each other; a policy needs a task.
+    let o = playtable(&["rollout", "--policy", "scripted"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--task"), "{}", stderr(&o));
+    let o = playtable(&["rollout", "--policy", "scripted", "--task", "fly"]);
+    assert!(
+        stderr(&o).contains("--task `fly`: no such task"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
 fn rollout_rejects_bad_input_with_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let good_actions = write(dir.path(), "ok.jsonl", "[0,0,0,0,0,0,1]\n");
