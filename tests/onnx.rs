@@ -251,6 +251,22 @@ fn executed_chunk_actions_are_the_recorded_ones() {
         "--verify",
         out.join("recordings/chain_0000.mcap").to_str().unwrap(),
     ]));
+    // replay --from continues the chain with the same model: the same chain again.
+    let continued = ok(&playtable(&[
+        "replay",
+        out.join("recordings/chain_0000.mcap").to_str().unwrap(),
+        "--from",
+        "0",
+        "--policy",
+        &policy,
+        "--json",
+    ]));
+    let continued: serde_json::Value = serde_json::from_str(continued.trim()).unwrap();
+    assert_eq!(
+        continued["result"]["completed"], chain.completed,
+        "{continued}"
+    );
+    assert_eq!(continued["result"]["steps"], serde_json::json!(chain.steps));
     let r = common::json(&out.join("results.json"));
     assert_eq!(r["policy_time"]["calls"], calls_for(&chain, 3));
     assert!(r["policy_time"]["p99_seconds"].as_f64().unwrap() > 0.0);
