@@ -32,6 +32,9 @@ pub enum EnvError {
         /// What the policy said.
         message: String,
     },
+    /// A dataset's frames could not be written.
+    #[error(transparent)]
+    Dataset(#[from] crate::dataset::DatasetError),
     /// Rendering was asked of an environment built without a renderer.
     #[error("this environment was built without a renderer")]
     NoRenderer,

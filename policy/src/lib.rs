@@ -6,9 +6,11 @@
 //! action forms.
 
 mod chunk;
+mod embeddings;
 mod expert;
 #[cfg(feature = "onnx")]
 pub mod onnx;
+mod relative;
 pub mod remote;
 mod spec;
 
@@ -17,7 +19,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 pub use chunk::{ChunkSpec, ACTION_TYPES};
+pub use embeddings::Embeddings;
 pub use expert::{DeskGeometry, ExpertTuning, Scripted};
+pub use relative::{to_relative, Relative};
 pub use spec::{LoadError, OnnxOptions, PolicyMaker, PolicySpec};
 
 /// One camera image.
@@ -138,7 +142,7 @@ impl Policy for Random {
 }
 
 /// The built-in policy names.
-pub const BUILT_IN: &[&str] = &["scripted", "noop", "random"];
+pub const BUILT_IN: &[&str] = &["scripted", "scripted-rel", "noop", "random"];
 
 /// Builds a built-in policy for one chain; `seed` is derived from the run seed and the chain
 /// index, so a chain's rollout does not depend on which worker runs it.
@@ -147,6 +151,8 @@ pub fn built_in(name: &str, seed: u64) -> Option<Box<dyn Policy>> {
         "noop" => Some(Box::new(Noop)),
         "random" => Some(Box::new(Random::new(seed))),
         "scripted" => Some(Box::new(Scripted::new())),
+        // The expert in the benchmark's action space, as `playtable dataset` runs it.
+        "scripted-rel" => Some(Box::new(Relative::new(Scripted::new()))),
         _ => None,
     }
 }

@@ -19,7 +19,6 @@
 //! policy shares the optimized plan. Inference is single-threaded and deterministic: the same
 //! model and inputs give bit-identical actions on every run.
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -29,7 +28,7 @@ use tract_onnx::tract_hir::infer::Factoid;
 
 use crate::chunk::ChunkSpec;
 use crate::spec::{LoadError, OnnxOptions};
-use crate::{Observation, Policy, PolicyError};
+use crate::{Embeddings, Observation, Policy, PolicyError};
 
 /// The metadata property (ONNX `metadata_props`) naming the action type.
 pub const ACTION_TYPE_KEY: &str = "playtable.action_type";
@@ -112,13 +111,6 @@ pub struct OnnxModel {
     hash: String,
 }
 
-/// Instruction embeddings: one vector per task, looked up by the instruction's text.
-#[derive(Debug, Clone)]
-struct Embeddings {
-    dim: usize,
-    by_instruction: HashMap<String, Vec<f32>>,
-}
-
 impl OnnxModel {
     /// Loads the model at `options.path`, checks its inputs and output against the contract
     /// and optimizes it for the contract's shapes.
@@ -177,7 +169,7 @@ impl OnnxModel {
         hash.part(&bytes);
         let embeddings = match options.embeddings.as_deref() {
             Some(p) => {
-                let (e, text) = read_embeddings(p)?;
+                let (e, text) = Embeddings::read(p)?;
                 hash.part(text.as_bytes());
                 Some(e)
             }
@@ -394,7 +386,7 @@ impl OnnxModel {
                 let e = self.embeddings.as_ref().ok_or_else(|| {
                     PolicyError("input `instruction_embedding`: no embeddings file".into())
                 })?;
-                let v = e.by_instruction.get(instruction).ok_or_else(|| {
+                let v = e.get(instruction).ok_or_else(|| {
                     PolicyError(format!(
                         "input `instruction_embedding`: the embeddings file has no vector for `{instruction}`"
                     ))
@@ -420,7 +412,10 @@ fn contract_shape(feed: Feed, embeddings: Option<&Embeddings>) -> (DatumType, Ve
             (f32::datum_type(), vec![Some(1), Some(h), Some(w)])
         }
         Feed::TaskIndex => (i64::datum_type(), vec![Some(1)]),
-        Feed::Embedding => (f32::datum_type(), vec![Some(1), embeddings.map(|e| e.dim)]),
+        Feed::Embedding => (
+            f32::datum_type(),
+            vec![Some(1), embeddings.map(|e| e.dim())],
+        ),
     }
 }
 
@@ -485,58 +480,6 @@ fn fix_shape(
         }
     }
     Ok(shape)
-}
-
-/// Reads an embeddings file: a JSON object from task names or instructions to vectors of one
-/// length. Also gives the file's text back, for the policy's hash.
-fn read_embeddings(path: &Path) -> Result<(Embeddings, String), LoadError> {
-    let err = |message: String| LoadError::Embeddings {
-        path: path.to_path_buf(),
-        message,
-    };
-    let text = std::fs::read_to_string(path).map_err(|source| LoadError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let map: HashMap<String, Vec<f32>> = serde_json::from_str(&text).map_err(|e| {
-        err(format!(
-            "{e}: expected a JSON object from task names (or instructions) to arrays of numbers"
-        ))
-    })?;
-    let table = TaskTable::bundled();
-    let mut by_instruction = HashMap::new();
-    let mut dim = None;
-    let mut keys: Vec<&String> = map.keys().collect();
-    keys.sort();
-    for key in keys {
-        let v = &map[key];
-        match dim {
-            None => dim = Some(v.len()),
-            Some(d) if d != v.len() => {
-                return Err(err(format!(
-                    "`{key}` has {} numbers, others have {d}",
-                    v.len()
-                )))
-            }
-            Some(_) => {}
-        }
-        if v.is_empty() {
-            return Err(err(format!("`{key}` is an empty vector")));
-        }
-        let instruction = match table.get(key) {
-            Some(task) => task.instruction.clone(),
-            None => key.clone(),
-        };
-        by_instruction.insert(instruction, v.clone());
-    }
-    let dim = dim.ok_or_else(|| err("the file has no vectors".into()))?;
-    Ok((
-        Embeddings {
-            dim,
-            by_instruction,
-        },
-        text,
-    ))
 }
 
 /// One chain's policy running an [`OnnxModel`].

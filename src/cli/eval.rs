@@ -314,7 +314,7 @@ fn finish_report(
 }
 
 /// `--jobs`: a whole number from 1 to 1024 (more threads than that only cost memory).
-fn parse_jobs(s: &str) -> Result<usize, String> {
+pub(super) fn parse_jobs(s: &str) -> Result<usize, String> {
     match s.trim().parse::<usize>() {
         Ok(n) if (1..=1024).contains(&n) => Ok(n),
         _ => Err(format!("expected a whole number from 1 to 1024, got `{s}`")),

@@ -16,6 +16,7 @@ macro_rules! outln {
 mod bench;
 mod chain_list;
 mod chains;
+mod dataset;
 mod doctor;
 mod eval;
 mod export;
@@ -56,6 +57,8 @@ enum Command {
     /// Score a policy on CALVIN's long-horizon protocol (`eval merge DIR...` combines shards).
     #[command(args_conflicts_with_subcommands = true)]
     Eval(eval::EvalCommand),
+    /// Write the scripted expert's play as a training dataset (CALVIN's layout).
+    Dataset(dataset::DatasetCommand),
     /// The chain list an evaluation runs, each chain with its start state (`--json`: index,
     /// state, tasks, instructions, robot_obs, scene_obs per line), without running anything.
     Chains(chains::ChainsCommand),
@@ -89,6 +92,7 @@ impl Cli {
             Command::Bench(c) => c.run(),
             Command::Eval(c) => c.run(),
             Command::Chains(c) => c.run(),
+            Command::Dataset(c) => c.run(),
             Command::Tasks(c) => c.run(),
             Command::Doctor(c) => c.run(),
             Command::Validate(c) => c.run(),

@@ -88,7 +88,7 @@ fn replay_from(
     record: Option<&Path>,
     as_json: bool,
 ) -> Result<()> {
-    use playtable::eval::{run_chain, ChainOptions};
+    use playtable::eval::{run_chain, ChainOptions, ChainSink};
     let rec = open_recording(file)?;
     let chain_meta = rec.meta.chain.clone().with_context(|| {
         format!(
@@ -131,9 +131,12 @@ fn replay_from(
         &chain,
         policy.as_mut(),
         ChainOptions {
-            recorder: recorder.as_mut(),
+            sinks: recorder
+                .iter_mut()
+                .map(|r| r as &mut dyn ChainSink)
+                .collect(),
             forced: &rec.actions[..from as usize],
-            clock: None,
+            ..ChainOptions::default()
         },
     )?;
     if let Some(r) = recorder {

@@ -89,17 +89,92 @@ impl ChainResult {
     }
 }
 
-/// How a chain runs besides its policy: a recording, and actions forced from a recording
-/// (replay). The default runs the policy alone. Cameras are rendered when the [`Env`] has a
-/// renderer.
+/// What watches a chain step by step and writes it down: an MCAP recording ([`Recorder`]),
+/// a dataset's frames. `t` counts control steps since the chain's reset, over all subtasks;
+/// `observation(t)` comes before `action(t)`, and the state after the last action comes as
+/// one more observation with no action after it.
+pub trait ChainSink {
+    /// Subtask `subtask` (from 0) of task `task` starts at step `t`.
+    fn subtask(
+        &mut self,
+        t: u64,
+        subtask: usize,
+        task: &str,
+        instruction: &str,
+    ) -> Result<(), EnvError>;
+    /// The state (and camera images, when rendered) at step `t`.
+    fn observation(
+        &mut self,
+        t: u64,
+        world: &World,
+        images: &[CameraImage],
+    ) -> Result<(), EnvError>;
+    /// The action executed at step `t`.
+    fn action(&mut self, t: u64, action: &Action) -> Result<(), EnvError>;
+    /// The subtask ended at step `t`: its check passed there (`reason` is `None`), or it
+    /// failed for `reason`.
+    fn subtask_ended(
+        &mut self,
+        t: u64,
+        subtask: usize,
+        task: &str,
+        reason: Option<&str>,
+    ) -> Result<(), EnvError>;
+    /// The chain's result, after everything else.
+    fn outcome(&mut self, result: &ChainResult) -> Result<(), EnvError>;
+}
+
+impl ChainSink for Recorder {
+    fn subtask(
+        &mut self,
+        t: u64,
+        subtask: usize,
+        task: &str,
+        instruction: &str,
+    ) -> Result<(), EnvError> {
+        Ok(Recorder::subtask(self, t, subtask, task, instruction)?)
+    }
+    fn observation(
+        &mut self,
+        t: u64,
+        world: &World,
+        images: &[CameraImage],
+    ) -> Result<(), EnvError> {
+        Ok(Recorder::observation(self, t, world, images)?)
+    }
+    fn action(&mut self, t: u64, action: &Action) -> Result<(), EnvError> {
+        Ok(Recorder::action(self, t, action)?)
+    }
+    fn subtask_ended(
+        &mut self,
+        t: u64,
+        subtask: usize,
+        task: &str,
+        reason: Option<&str>,
+    ) -> Result<(), EnvError> {
+        Ok(Recorder::subtask_ended(self, t, subtask, task, reason)?)
+    }
+    fn outcome(&mut self, result: &ChainResult) -> Result<(), EnvError> {
+        Ok(Recorder::outcome(self, result)?)
+    }
+}
+
+/// How a chain runs besides its policy: what watches it (a recording, a dataset writer),
+/// and actions forced from a recording (replay). The default runs the policy alone. Cameras
+/// are rendered when the [`Env`] has a renderer.
 #[derive(Default)]
 pub struct ChainOptions<'a> {
-    /// Writes the chain to a recording.
-    pub recorder: Option<&'a mut Recorder>,
+    /// Watch the chain step by step (a recording, a dataset writer), in this order.
+    pub sinks: Vec<&'a mut dyn ChainSink>,
     /// Applied instead of the policy's actions for the first `forced.len()` control steps.
     pub forced: &'a [Action],
     /// Times the policy's calls and the simulator's steps.
     pub clock: Option<&'a PolicyClock>,
+    /// After the chain's last subtask, one more step of the policy (on the last
+    /// instruction), shown to the sinks: a dataset's last frame then has an executed action
+    /// and a next state like every other frame. Not taken after a blow-up. The result does
+    /// not depend on it.
+    pub trailing_step: bool,
 }
 
 /// Runs one chain in `env`, reset to the chain's start: a fresh world per chain, so that
@@ -113,9 +188,10 @@ pub fn run_chain(
     opts: ChainOptions<'_>,
 ) -> Result<ChainResult, EnvError> {
     let ChainOptions {
-        mut recorder,
+        mut sinks,
         forced,
         clock,
+        trailing_step,
     } = opts;
     let (robot_obs, scene_obs) = chain_start(&env.world, chain)?;
     env.reset(&robot_obs, &scene_obs)?;
@@ -140,16 +216,16 @@ pub fn run_chain(
         result.instructions.push(task.instruction.clone());
         policy.reset();
         queued.clear();
-        if let Some(rec) = recorder.as_deref_mut() {
-            rec.subtask(t, subtask, name, &task.instruction)?;
+        for sink in sinks.iter_mut() {
+            sink.subtask(t, subtask, name, &task.instruction)?;
         }
         let start = env.world.snapshot();
         let mut done = false;
         let mut used = 0;
         let mut last_reason = String::new();
         for step in 1..=EP_LEN {
-            if let Some(rec) = recorder.as_deref_mut() {
-                rec.observation(t, &env.world, &images)?;
+            for sink in sinks.iter_mut() {
+                sink.observation(t, &env.world, &images)?;
             }
             let action = match forced.get(t as usize) {
                 Some(a) => *a,
@@ -168,8 +244,8 @@ pub fn run_chain(
                     message: e.0,
                 })?,
             };
-            if let Some(rec) = recorder.as_deref_mut() {
-                rec.action(t, &action)?;
+            for sink in sinks.iter_mut() {
+                sink.action(t, &action)?;
             }
             let started = clock.map(|_| Instant::now());
             env.step(&action);
@@ -199,9 +275,9 @@ pub fn run_chain(
             }
         }
         result.steps.push(used);
-        if let Some(rec) = recorder.as_deref_mut() {
-            let reason = (!done).then_some(last_reason.as_str());
-            rec.subtask_ended(t, subtask, name, reason)?;
+        let reason = (!done).then_some(last_reason.as_str());
+        for sink in sinks.iter_mut() {
+            sink.subtask_ended(t, subtask, name, reason)?;
         }
         if !done {
             result.failure = Some(format!("{name}: {last_reason}"));
@@ -209,9 +285,30 @@ pub fn run_chain(
         }
         result.completed += 1;
     }
-    if let Some(rec) = recorder {
-        rec.observation(t, &env.world, &images)?;
-        rec.outcome(&result)?;
+    for sink in sinks.iter_mut() {
+        sink.observation(t, &env.world, &images)?;
+    }
+    let last = result.instructions.last();
+    if let (true, None, Some(instruction)) = (trailing_step, &result.unstable, last) {
+        let action = next_action(&mut queued, policy, &env.world, &images, instruction, None)
+            .map_err(|e| EnvError::Policy {
+                subtask: result.instructions.len(),
+                task: result.tasks[result.instructions.len() - 1].clone(),
+                step: result.steps.last().copied().unwrap_or(0),
+                message: e.0,
+            })?;
+        for sink in sinks.iter_mut() {
+            sink.action(t, &action)?;
+        }
+        env.step(&action);
+        t += 1;
+        let images = env.images()?;
+        for sink in sinks.iter_mut() {
+            sink.observation(t, &env.world, &images)?;
+        }
+    }
+    for sink in sinks.iter_mut() {
+        sink.outcome(&result)?;
     }
     Ok(result)
 }

@@ -94,6 +94,9 @@ pub enum EvalError {
     /// A recording could not be written.
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// A dataset could not be written.
+    #[error(transparent)]
+    Dataset(#[from] crate::dataset::DatasetError),
     /// The scene could not be hashed or built.
     #[error(transparent)]
     Sim(#[from] playtable_sim::SimError),

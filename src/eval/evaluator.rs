@@ -16,7 +16,8 @@ use serde::{Deserialize, Serialize};
 
 use super::run_dir::{recording_path, RunDir};
 use super::{
-    run_chain, score, ChainOptions, ChainResult, EvalError, PolicyClock, RunId, RunReport,
+    run_chain, score, ChainOptions, ChainResult, ChainSink, EvalError, PolicyClock, RunId,
+    RunReport,
 };
 use crate::env::Env;
 use crate::record::{ChainMeta, Recorder, RecordingMeta, Start};
@@ -126,6 +127,26 @@ pub struct Evaluator<'a> {
     vary: bool,
     out: Option<PathBuf>,
     observer: Option<&'a dyn Observer>,
+    writer: Option<&'a dyn ChainWriter>,
+}
+
+/// Writes each chain of a run down as it is scored, with the cameras rendered every step
+/// (the dataset generator's frames). A chain's files are complete ([`ChainFrames::finish`])
+/// before the chain counts as done, so a resumed run redoes only unfinished chains.
+pub trait ChainWriter: Sync {
+    /// What the output is beyond the run (its format and options), kept in `run.json`: a
+    /// resumed run with other options is refused.
+    fn identity(&self) -> String;
+    /// Starts chain `index` (its world built, not yet reset).
+    fn open(&self, index: usize, env: &Env) -> Result<Box<dyn ChainFrames>, EvalError>;
+}
+
+/// One chain being written by a [`ChainWriter`].
+pub trait ChainFrames: Send {
+    /// What watches the chain's steps.
+    fn sink(&mut self) -> &mut dyn ChainSink;
+    /// The chain ended with `result`: make its files complete.
+    fn finish(self: Box<Self>, result: &ChainResult) -> Result<(), EvalError>;
 }
 
 /// The seed of chain `index`'s policy in a run with seed `seed`.
@@ -154,6 +175,7 @@ impl<'a> Evaluator<'a> {
             vary: false,
             out: None,
             observer: None,
+            writer: None,
         }
     }
 
@@ -240,6 +262,12 @@ impl<'a> Evaluator<'a> {
         self
     }
 
+    /// Writes every chain down as it is scored (cameras rendered every step).
+    pub fn writer(mut self, writer: &'a dyn ChainWriter) -> Self {
+        self.writer = Some(writer);
+        self
+    }
+
     /// Who is told of progress and warnings, and asked about cancellation.
     pub fn observer(mut self, observer: &'a dyn Observer) -> Self {
         self.observer = Some(observer);
@@ -279,6 +307,7 @@ impl<'a> Evaluator<'a> {
             message: e.0,
         })?;
         let render = match self.render {
+            _ if self.writer.is_some() => true,
             RenderMode::Always => true,
             RenderMode::Never => false,
             RenderMode::Auto => probe.needs_images(),
@@ -297,6 +326,7 @@ impl<'a> Evaluator<'a> {
             shard: self.shard,
             render,
             vary: self.vary,
+            output: self.writer.map(|w| w.identity()),
         };
         let wanted: Vec<usize> = (0..list.len())
             .filter(|i| self.shard.is_none_or(|(k, n)| i % n == k))
@@ -547,6 +577,19 @@ impl ChainJob<'_, '_> {
                 (true, Some(out)) => Some(self.recorder(out, i, &env, variation_seed)?),
                 _ => None,
             };
+            // The writer sees the scoring pass only, not the re-runs for recordings.
+            let mut frames = match (timed, ev.writer) {
+                (true, Some(w)) => Some(w.open(i, &env)?),
+                _ => None,
+            };
+            let trailing_step = frames.is_some();
+            let mut sinks: Vec<&mut dyn ChainSink> = Vec::new();
+            if let Some(rec) = recorder.as_mut() {
+                sinks.push(rec);
+            }
+            if let Some(f) = frames.as_mut() {
+                sinks.push(f.sink());
+            }
             let r = run_chain(
                 &mut env,
                 self.table,
@@ -554,14 +597,18 @@ impl ChainJob<'_, '_> {
                 chain,
                 policy.as_mut(),
                 ChainOptions {
-                    recorder: recorder.as_mut(),
+                    sinks,
                     forced: &[],
                     clock: timed.then_some(&self.clock),
+                    trailing_step,
                 },
             )
             .map_err(chain_err)?;
             if let Some(rec) = recorder {
                 rec.finish()?;
+            }
+            if let Some(f) = frames {
+                f.finish(&r)?;
             }
             Ok(r)
         })();

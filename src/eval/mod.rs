@@ -13,10 +13,11 @@ mod score;
 mod timing;
 
 pub(crate) use chain::next_action;
-pub use chain::{chain_start, run_chain, ChainOptions, ChainResult, EP_LEN};
+pub use chain::{chain_start, run_chain, ChainOptions, ChainResult, ChainSink, EP_LEN};
 pub use error::EvalError;
 pub use evaluator::{
-    chain_seed, Evaluator, Observer, Outcome, PolicyFactory, Progress, RecordMode, RenderMode,
+    chain_seed, ChainFrames, ChainWriter, Evaluator, Observer, Outcome, PolicyFactory, Progress,
+    RecordMode, RenderMode,
 };
 pub use explain::{explain, Explanation, TaskVerdict};
 pub use merge::{merge, Merged};

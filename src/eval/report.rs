@@ -32,6 +32,9 @@ pub struct RunId {
     /// Whether each chain saw its seeded [variation] (`--vary`).
     #[serde(default)]
     pub vary: bool,
+    /// What the run writes besides its results (a dataset's format and options).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output: Option<String>,
 }
 
 impl RunId {
@@ -70,6 +73,11 @@ impl RunId {
         differ("shard", shard(self.shard), shard(other.shard));
         differ("render", self.render.to_string(), other.render.to_string());
         differ("vary", self.vary.to_string(), other.vary.to_string());
+        differ(
+            "output",
+            self.output.clone().unwrap_or_else(|| "none".into()),
+            other.output.clone().unwrap_or_else(|| "none".into()),
+        );
         out
     }
 }

@@ -31,6 +31,7 @@ fn data(chains: Vec<ChainResult>, baseline: Option<Baseline>) -> PageData {
         shard: None,
         render: false,
         vary: false,
+        output: None,
     };
     let report = RunReport::new(&id, score(&chains), 2.0, 1000, None, 1.0 / 30.0);
     PageData {
