@@ -12,4 +12,5 @@ def cli():
     def run(*args):
         return subprocess.run([binary, *map(str, args)], check=True, capture_output=True, text=True)
 
+    run.binary = binary
     return run
