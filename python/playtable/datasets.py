@@ -25,7 +25,17 @@ import numpy as np
 
 from . import tasks
 
-__all__ = ["load_annotations", "embed", "SPLITS"]
+__all__ = ["load_annotations", "embed", "subtasks", "to_lerobot", "SPLITS"]
+
+#: CALVIN's robot_obs and scene_obs entries (spec 3.1-3.2), as feature names.
+ROBOT_OBS_NAMES = [
+    "tcp_x", "tcp_y", "tcp_z", "tcp_rx", "tcp_ry", "tcp_rz", "gripper_width",
+    "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6", "joint_7", "gripper_action",
+]
+SCENE_OBS_NAMES = ["sliding_door", "drawer", "button", "switch", "lightbulb", "green_light"] + [
+    f"{block}_block_{k}" for block in ("red", "blue", "pink") for k in ("x", "y", "z", "rx", "ry", "rz")
+]
+ACTION_NAMES = ["dx", "dy", "dz", "drx", "dry", "drz", "gripper"]
 
 SPLITS = ("training", "validation")
 
@@ -94,16 +104,91 @@ def embed(dataset_dir, encode: Optional[Callable[[Sequence[str]], np.ndarray]] =
         raise FileNotFoundError(f"{root}: no training/ or validation/ lang_annotations/auto_lang_ann.npy (is it a `playtable dataset` folder?)")
 
 
+def subtasks(dataset_dir) -> list:
+    """Every subtask the expert attempted (``subtasks.jsonl``): ``split``, ``chain``, ``start``
+    and ``end`` frame (the frame at which its check passed, or its last), ``task``, ``done``,
+    and ``ann`` (the training instruction its language window carries, for the done ones)."""
+    import json
+
+    path = Path(dataset_dir) / "subtasks.jsonl"
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def to_lerobot(dataset_dir, out, repo_id: str = "playtable/calvin_D", split: str = "training") -> int:
+    """Writes a LeRobotDataset (codebase v3.0) at ``out`` with lerobot's own writer, from a
+    CALVIN-format ``playtable dataset`` folder; returns the number of episodes.
+
+    One episode per subtask the expert finished: its frames from the subtask's first up to
+    (not including) the frame at which its check passed, each with the training instruction
+    of its language window as ``task``. Failed attempts are left out (they are play, not
+    demonstrations). Features: ``observation.images.static`` (200x200) and
+    ``observation.images.gripper`` (84x84) as images, ``observation.state`` (robot_obs, 15),
+    ``observation.environment_state`` (scene_obs, 24), ``action`` (rel_actions, 7), at 30 fps.
+    ``out`` must not exist (lerobot creates it).
+    """
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root = Path(dataset_dir)
+    frames_dir = root / split
+    with np.load(frames_dir / "episode_0000000.npz") as first:
+        static_shape = tuple(first["rgb_static"].shape)
+        gripper_shape = tuple(first["rgb_gripper"].shape)
+        n_scene = first["scene_obs"].shape[0]
+    features = {
+        "observation.images.static": {"dtype": "image", "shape": static_shape, "names": ["height", "width", "channel"]},
+        "observation.images.gripper": {"dtype": "image", "shape": gripper_shape, "names": ["height", "width", "channel"]},
+        "observation.state": {"dtype": "float32", "shape": (15,), "names": ROBOT_OBS_NAMES},
+        "observation.environment_state": {
+            "dtype": "float32",
+            "shape": (n_scene,),
+            "names": SCENE_OBS_NAMES if n_scene == len(SCENE_OBS_NAMES) else None,
+        },
+        "action": {"dtype": "float32", "shape": (7,), "names": ACTION_NAMES},
+    }
+    ds = LeRobotDataset.create(repo_id, fps=30, features=features, root=out, robot_type="franka", use_videos=False)
+    episodes = 0
+    try:
+        for s in subtasks(root):
+            if s["split"] != split or not s["done"]:
+                continue
+            for k in range(s["start"], s["end"]):
+                with np.load(frames_dir / f"episode_{k:07d}.npz") as f:
+                    ds.add_frame(
+                        {
+                            "observation.images.static": f["rgb_static"],
+                            "observation.images.gripper": f["rgb_gripper"],
+                            "observation.state": f["robot_obs"],
+                            "observation.environment_state": f["scene_obs"],
+                            "action": f["rel_actions"],
+                            "task": s["ann"],
+                        }
+                    )
+            ds.save_episode()
+            episodes += 1
+    finally:
+        ds.finalize()
+    return episodes
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m playtable.datasets", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     e = sub.add_parser("embed", help="add language embeddings to a CALVIN-format dataset")
     e.add_argument("dir")
     e.add_argument("--model", default="all-MiniLM-L6-v2", help="a sentence-transformers model name or path")
+    lr = sub.add_parser("lerobot", help="write a LeRobotDataset (v3.0) from a CALVIN-format dataset, with lerobot's writer")
+    lr.add_argument("dir", help="a `playtable dataset --format calvin` folder")
+    lr.add_argument("out", help="the LeRobotDataset root to create (must not exist)")
+    lr.add_argument("--repo-id", default="playtable/calvin_D")
+    lr.add_argument("--split", default="training", choices=SPLITS)
     args = parser.parse_args(argv)
     try:
-        embed(args.dir, model=args.model)
-    except (RuntimeError, FileNotFoundError, ValueError) as err:
+        if args.command == "embed":
+            embed(args.dir, model=args.model)
+        else:
+            n = to_lerobot(args.dir, args.out, repo_id=args.repo_id, split=args.split)
+            print(f"{args.out}: {n} episodes (LeRobotDataset v3.0)")
+    except (RuntimeError, FileNotFoundError, FileExistsError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0

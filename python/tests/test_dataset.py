@@ -162,3 +162,26 @@ def test_lang_embeddings_file_rerun_in_the_same_folder(cli, dataset, tmp_path):
     )
     assert r.returncode != 0
     assert str(emb_file) in r.stderr and ann["language"]["ann"][0] in r.stderr, r.stderr
+
+
+def test_lerobot_format_without_lerobot_says_what_to_install(cli, dataset, tmp_path):
+    import importlib.util
+    import shutil
+    import subprocess
+    import sys
+
+    if importlib.util.find_spec("lerobot") is not None:
+        pytest.skip("lerobot is installed here: scripts/lerobot-test.sh checks the conversion")
+    copy = tmp_path / "d"
+    shutil.copytree(dataset, copy)
+    r = subprocess.run(
+        [cli.binary, "dataset", "--format", "lerobot", "--chains", "3", "--validation", "1", "--out", str(copy)],
+        capture_output=True,
+        text=True,
+        env={**__import__("os").environ, "PLAYTABLE_PYTHON": sys.executable},
+    )
+    assert r.returncode != 0
+    assert "pip install lerobot" in r.stderr, r.stderr
+    # The CALVIN-format dataset is untouched and no partial LeRobot folder is left.
+    assert not (copy / "lerobot").exists() and not (copy / ".lerobot.partial").exists()
+    assert len(list((copy / "training").glob("episode_*.npz"))) == len(list((dataset / "training").glob("episode_*.npz")))

@@ -24,6 +24,9 @@ const EXPERT: &str = "scripted-rel";
 enum FormatArg {
     /// calvin_agent's: one episode_NNNNNNN.npz per frame, training/ and validation/.
     Calvin,
+    /// The CALVIN layout, then a LeRobotDataset (v3.0) in DIR/lerobot written by lerobot's own
+    /// writer (needs a Python with lerobot and playtable: PLAYTABLE_PYTHON, default python3).
+    Lerobot,
 }
 
 /// The options of `playtable dataset`.
@@ -88,7 +91,6 @@ impl DatasetCommand {
                 .map(|n| n.get())
                 .unwrap_or(1)
         });
-        let FormatArg::Calvin = self.format;
         let writer = CalvinWriter::new(&self.out, self.list.seed, options.clone());
         let bar = Bar::new(
             std::io::IsTerminal::is_terminal(&std::io::stderr()),
@@ -150,6 +152,9 @@ impl DatasetCommand {
                 new_frames as f64 / seconds
             );
         }
+        if let FormatArg::Lerobot = self.format {
+            to_lerobot(&self.out)?;
+        }
         if !report.embeddings {
             outln!(
                 "  no language embeddings: the windows have `ann` and `task` but no `emb`; add them with \
@@ -160,6 +165,47 @@ impl DatasetCommand {
         }
         Ok(())
     }
+}
+
+/// Converts the CALVIN-layout frames in `out` into a LeRobotDataset at `out/lerobot` with
+/// lerobot's own writer, through the Python package (`python -m playtable.datasets lerobot`).
+/// Written to a temporary folder and renamed, so `out/lerobot` is complete or absent.
+fn to_lerobot(out: &std::path::Path) -> Result<()> {
+    let dest = out.join("lerobot");
+    if dest.exists() {
+        outln!("  {} already holds the LeRobotDataset", dest.display());
+        return Ok(());
+    }
+    let partial = out.join(".lerobot.partial");
+    if partial.exists() {
+        std::fs::remove_dir_all(&partial)
+            .with_context(|| format!("removing {}", partial.display()))?;
+    }
+    let python = std::env::var("PLAYTABLE_PYTHON").unwrap_or_else(|_| "python3".into());
+    let status = std::process::Command::new(&python)
+        .args(["-m", "playtable.datasets", "lerobot"])
+        .arg(out)
+        .arg(&partial)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .with_context(|| format!("--format lerobot runs `{python} -m playtable.datasets lerobot`: cannot start {python} (set PLAYTABLE_PYTHON to a Python with lerobot and playtable)"))?;
+    if !status.success() {
+        // Nothing half-written stays behind.
+        let _ = std::fs::remove_dir_all(&partial);
+        bail!(
+            "--format lerobot: `{python} -m playtable.datasets lerobot {} {}` failed ({status}); it needs lerobot              (pip install lerobot) and playtable's Python package in that Python (PLAYTABLE_PYTHON names another).              The CALVIN-format frames are complete: rerun the same command to convert only",
+            out.display(),
+            partial.display()
+        );
+    }
+    std::fs::rename(&partial, &dest)
+        .with_context(|| format!("renaming {} to {}", partial.display(), dest.display()))?;
+    outln!(
+        "  LeRobotDataset (v3.0) in {}: LeRobotDataset(repo_id, root=\"{}\")",
+        dest.display(),
+        dest.display()
+    );
+    Ok(())
 }
 
 /// The progress bar: chains, frames, frames/s, disk written.

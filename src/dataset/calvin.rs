@@ -11,6 +11,7 @@
 //! DIR/training/lang_annotations/auto_lang_ann.npy
 //! DIR/validation/...                     the same for the last --validation chains
 //! DIR/dataset.json                       what was written: frames, windows, failures
+//! DIR/subtasks.jsonl                     every subtask attempted: split, frames, task, outcome
 //! ```
 
 use std::collections::BTreeMap;
@@ -212,6 +213,8 @@ pub fn finish(
             e[if a.done { 0 } else { 1 }] += 1;
         }
     }
+    // Every subtask attempted, in split frames: what the LeRobot conversion cuts episodes by.
+    let mut subtasks = String::new();
     for split in [Split::Training, Split::Validation] {
         let split_dir = dir.join(split.dir());
         std::fs::create_dir_all(split_dir.join("lang_annotations"))
@@ -248,6 +251,23 @@ pub fn finish(
             episodes.extend([base as i64, (base + s.frames - 1) as i64]);
             for l in &s.labels {
                 windows.push((base + l.start, base + l.end, l.task.clone(), l.ann.clone()));
+            }
+            for a in &s.attempts {
+                let ann = s
+                    .labels
+                    .iter()
+                    .find(|l| l.end == a.end && l.task == a.task)
+                    .map(|l| l.ann.as_str());
+                let line = serde_json::json!({
+                    "split": split.dir(),
+                    "chain": s.index,
+                    "start": base + a.start,
+                    "end": base + a.end,
+                    "task": a.task,
+                    "done": a.done,
+                    "ann": ann,
+                });
+                subtasks.push_str(&format!("{line}\n"));
             }
             stats.merge(&s.stats);
             sr.bytes += s.bytes;
@@ -288,6 +308,7 @@ pub fn finish(
         }
         report.splits.insert(split.dir().to_string(), sr);
     }
+    write_file(&dir.join("subtasks.jsonl"), subtasks.as_bytes())?;
     let text = serde_json::to_string_pretty(&report).map_err(|e| DatasetError::BadFile {
         path: dir.join("dataset.json"),
         message: e.to_string(),

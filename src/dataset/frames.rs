@@ -58,6 +58,10 @@ pub struct Attempt {
     pub task: String,
     /// Whether its check passed.
     pub done: bool,
+    /// Its first frame.
+    pub start: u64,
+    /// The frame at which its check passed, or its last frame when it failed.
+    pub end: u64,
 }
 
 /// Sums over a chain's frames, from which a split's `statistics.yaml` is computed (summed
@@ -365,6 +369,8 @@ impl<F: FrameOut> ChainSink for ChainCollector<F> {
         self.summary.attempts.push(Attempt {
             task: task.to_string(),
             done: reason.is_none(),
+            start: self.subtask_start,
+            end: t,
         });
         if reason.is_none() {
             self.due = Some(Due {
