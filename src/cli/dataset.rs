@@ -6,13 +6,13 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use playtable::dataset::calvin::{finish, CalvinOptions, CalvinWriter};
 use playtable::dataset::FrameOptions;
 use playtable::eval::{ChainResult, Evaluator, Observer, Progress, RecordMode};
 
 use super::chain_list::ChainListArgs;
-use super::eval::parse_jobs;
+use super::eval::{chains_bar, parse_jobs};
 use super::start::load_scene;
 
 /// The policy that generates the data: the expert, moving at most one relative action per
@@ -219,19 +219,8 @@ struct Bar {
 
 impl Bar {
     fn new(visible: bool, chains_dir: PathBuf) -> Bar {
-        let bar = if visible {
-            ProgressBar::new(0)
-        } else {
-            ProgressBar::hidden()
-        };
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} chains  {msg}  [{elapsed_precise} < {eta_precise}]",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
         Bar {
-            bar,
+            bar: chains_bar(visible),
             chains_dir,
             started: Instant::now(),
             frames: AtomicU64::new(0),

@@ -67,7 +67,7 @@ struct EvalArgs {
     /// Bundled scene name or path.
     #[arg(long, default_value = "D")]
     scene: String,
-    /// The policy: built in (scripted, noop, random) or an ONNX model,
+    /// The policy: built in (scripted, scripted-rel, noop, random) or an ONNX model,
     /// onnx:PATH[,action_type=T][,execute=N][,embeddings=FILE] (docs/policies.md).
     #[arg(long, default_value = "scripted")]
     policy: String,
@@ -183,19 +183,25 @@ struct Bar(ProgressBar);
 
 impl Bar {
     fn new(visible: bool) -> Bar {
-        let bar = if visible {
-            ProgressBar::new(0)
-        } else {
-            ProgressBar::hidden()
-        };
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} chains  {msg}  [{elapsed_precise} < {eta_precise}]",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        Bar(bar)
+        Bar(chains_bar(visible))
     }
+}
+
+/// A progress bar over chains on stderr, hidden when stderr is not a terminal (`eval`,
+/// `dataset`).
+pub(super) fn chains_bar(visible: bool) -> ProgressBar {
+    let bar = if visible {
+        ProgressBar::new(0)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} chains  {msg}  [{elapsed_precise} < {eta_precise}]",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
 }
 
 impl Observer for Bar {
