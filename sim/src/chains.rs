@@ -6,6 +6,7 @@ use std::fmt;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::hash::pyhash_fnv1_32;
@@ -431,22 +432,28 @@ pub fn generate(table: &TaskTable, n: usize, seed: u64) -> Vec<Chain> {
     let states = SymState::initial_states();
     let total = n.max(1000);
     let (base, extra) = (total / states.len(), total % states.len());
-    let mut chains = Vec::with_capacity(total);
-    for (i, state) in states.iter().enumerate() {
-        let count = base + usize::from(i < extra);
-        let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, i as u64));
-        let mut got = 0;
-        while got < count {
-            let picked: Vec<&Task> = table.tasks.choose_multiple(&mut rng, 5).collect();
-            if valid_chain(table, state, &picked) {
-                chains.push(Chain {
-                    state: *state,
-                    tasks: picked.iter().map(|t| t.name.clone()).collect(),
-                });
-                got += 1;
+    // Each state draws from its own stream, so the states run in parallel (rejection sampling
+    // takes seconds) and the list is the same for any number of threads.
+    let per_state: Vec<Vec<Chain>> = states
+        .par_iter()
+        .enumerate()
+        .map(|(i, state)| {
+            let count = base + usize::from(i < extra);
+            let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, i as u64));
+            let mut out = Vec::with_capacity(count);
+            while out.len() < count {
+                let picked: Vec<&Task> = table.tasks.choose_multiple(&mut rng, 5).collect();
+                if valid_chain(table, state, &picked) {
+                    out.push(Chain {
+                        state: *state,
+                        tasks: picked.iter().map(|t| t.name.clone()).collect(),
+                    });
+                }
             }
-        }
-    }
+            out
+        })
+        .collect();
+    let mut chains: Vec<Chain> = per_state.into_iter().flatten().collect();
     let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, u64::MAX));
     chains.shuffle(&mut rng);
     chains.truncate(n);
