@@ -106,6 +106,15 @@ def test_language_windows_lie_in_play_and_use_training_variants(dataset):
         assert report["splits"][split]["windows"] == len(indx)
 
 
+def linked_copy(src, dst):
+    """A copy whose files are hard links: playtable never rewrites a file in place (it writes
+    a new one and renames it), so the shared dataset stays as it was, and copies cost no disk."""
+    import os
+    import shutil
+
+    shutil.copytree(src, dst, copy_function=os.link)
+
+
 def playtable_report(dataset):
     import json
 
@@ -113,10 +122,9 @@ def playtable_report(dataset):
 
 
 def test_embed_adds_vectors_in_calvins_shape(dataset, tmp_path):
-    import shutil
 
     copy = tmp_path / "d"
-    shutil.copytree(dataset, copy)
+    linked_copy(dataset, copy)
 
     def encode(sentences):
         # A stand-in for a sentence model: a deterministic vector per sentence.
@@ -134,11 +142,10 @@ def test_embed_adds_vectors_in_calvins_shape(dataset, tmp_path):
 
 def test_lang_embeddings_file_rerun_in_the_same_folder(cli, dataset, tmp_path):
     import json
-    import shutil
     import subprocess
 
     copy = tmp_path / "d"
-    shutil.copytree(dataset, copy)
+    linked_copy(dataset, copy)
     before = {p.name: p.stat().st_mtime_ns for p in frames(copy / "training")}
     table = playtable.tasks()
     sentences = sorted({s for t in table for s in [t["instruction"], *t["variants"]]})
@@ -166,14 +173,13 @@ def test_lang_embeddings_file_rerun_in_the_same_folder(cli, dataset, tmp_path):
 
 def test_lerobot_format_without_lerobot_says_what_to_install(cli, dataset, tmp_path):
     import importlib.util
-    import shutil
     import subprocess
     import sys
 
     if importlib.util.find_spec("lerobot") is not None:
         pytest.skip("lerobot is installed here: scripts/lerobot-test.sh checks the conversion")
     copy = tmp_path / "d"
-    shutil.copytree(dataset, copy)
+    linked_copy(dataset, copy)
     r = subprocess.run(
         [cli.binary, "dataset", "--format", "lerobot", "--chains", "3", "--validation", "1", "--out", str(copy)],
         capture_output=True,
