@@ -191,3 +191,13 @@ def test_lerobot_format_without_lerobot_says_what_to_install(cli, dataset, tmp_p
     # The CALVIN-format dataset is untouched and no partial LeRobot folder is left.
     assert not (copy / "lerobot").exists() and not (copy / ".lerobot.partial").exists()
     assert len(list((copy / "training").glob("episode_*.npz"))) == len(list((dataset / "training").glob("episode_*.npz")))
+
+
+def test_state_only_frames(cli, tmp_path):
+    out = tmp_path / "s"
+    cli("dataset", "--chains", "1", "--validation", "0", "--no-images", "--out", out)
+    files = frames(out / "training")
+    assert len(files) > 50
+    with np.load(files[0]) as d:
+        assert set(d.files) == {"actions", "rel_actions", "robot_obs", "scene_obs"}
+    assert "images false" in (out / "run.json").read_text()

@@ -56,6 +56,10 @@ pub struct DatasetCommand {
     /// Leave the depth images out.
     #[arg(long)]
     no_depth: bool,
+    /// Leave all camera images out (the cameras are not rendered): state-only data, for
+    /// state policies and CALVIN's `state_only` observation space; several times faster.
+    #[arg(long)]
+    no_images: bool,
     /// Deflate each frame's arrays (as np.savez_compressed): smaller, slower.
     #[arg(long)]
     compress: bool,
@@ -70,6 +74,9 @@ impl DatasetCommand {
         if self.list.chains.is_none() && self.list.sequences.is_none() {
             bail!("--chains N is required (a chain is about 500 frames, ~170 MB with depth)");
         }
+        if self.no_images && matches!(self.format, FormatArg::Lerobot) {
+            bail!("--no-images with --format lerobot: LeRobot episodes are written with their images");
+        }
         let scene = load_scene(&self.scene)?;
         let list = self.list.list()?;
         let chains = list.len();
@@ -82,6 +89,7 @@ impl DatasetCommand {
         let options = CalvinOptions {
             validation,
             frames: FrameOptions {
+                images: !self.no_images,
                 depth: !self.no_depth,
                 compress: self.compress,
             },

@@ -60,9 +60,13 @@ impl ChainWriter for CalvinWriter {
     fn identity(&self) -> String {
         let f = &self.options.frames;
         format!(
-            "dataset calvin 1, validation {}, depth {}, compress {}",
-            self.options.validation, f.depth, f.compress
+            "dataset calvin 1, validation {}, images {}, depth {}, compress {}",
+            self.options.validation, f.images, f.depth, f.compress
         )
+    }
+
+    fn needs_images(&self) -> bool {
+        self.options.frames.images
     }
 
     fn open(&self, index: usize, _env: &Env) -> Result<Box<dyn ChainFrames>, EvalError> {
@@ -115,7 +119,7 @@ impl FrameOut for NpzFrames {
                 &im.frame.rgb,
             )?;
         }
-        if self.options.depth {
+        if self.options.images && self.options.depth {
             for im in frame.images {
                 let (w, h) = (im.frame.width as usize, im.frame.height as usize);
                 add(

@@ -119,6 +119,9 @@ impl Split {
 /// What goes into each frame beyond the state and actions.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FrameOptions {
+    /// Camera images at all (`rgb_*`, and `depth_*` with `depth`): without them the cameras
+    /// are not rendered, for state-only data.
+    pub images: bool,
     /// Depth images (`depth_static`, `depth_gripper`).
     pub depth: bool,
     /// Deflate each frame's arrays (as `np.savez_compressed`) instead of storing them.
@@ -128,6 +131,7 @@ pub struct FrameOptions {
 impl Default for FrameOptions {
     fn default() -> Self {
         FrameOptions {
+            images: true,
             depth: true,
             compress: false,
         }

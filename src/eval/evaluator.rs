@@ -137,6 +137,10 @@ pub trait ChainWriter: Sync {
     /// What the output is beyond the run (its format and options), kept in `run.json`: a
     /// resumed run with other options is refused.
     fn identity(&self) -> String;
+    /// Whether it writes camera images (then the cameras are rendered every step).
+    fn needs_images(&self) -> bool {
+        true
+    }
     /// Starts chain `index` (its world built, not yet reset).
     fn open(&self, index: usize, env: &Env) -> Result<Box<dyn ChainFrames>, EvalError>;
 }
@@ -307,7 +311,7 @@ impl<'a> Evaluator<'a> {
             message: e.0,
         })?;
         let render = match self.render {
-            _ if self.writer.is_some() => true,
+            _ if self.writer.is_some_and(|w| w.needs_images()) => true,
             RenderMode::Always => true,
             RenderMode::Never => false,
             RenderMode::Auto => probe.needs_images(),
