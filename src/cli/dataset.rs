@@ -72,10 +72,12 @@ pub struct DatasetCommand {
 impl DatasetCommand {
     pub fn run(self) -> Result<()> {
         if self.list.chains.is_none() && self.list.sequences.is_none() {
-            bail!("--chains N is required (a chain is about 500 frames, ~170 MB with depth)");
+            bail!("--chains N is required (a chain is about 370 frames, ~120 MB with depth)");
         }
         if self.no_images && matches!(self.format, FormatArg::Lerobot) {
-            bail!("--no-images with --format lerobot: LeRobot episodes are written with their images");
+            bail!(
+                "--no-images with --format lerobot: LeRobot episodes are written with their images"
+            );
         }
         let scene = load_scene(&self.scene)?;
         let list = self.list.list()?;
