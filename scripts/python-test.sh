@@ -20,4 +20,8 @@ export PATH="$venv/bin:$PATH"
 "$venv/bin/python" -c "import playtable, sys; print('playtable', playtable.__version__, 'for Python', sys.version.split()[0])"
 export PLAYTABLE_BIN="${PLAYTABLE_BIN:-$target/debug/playtable}"
 [ -x "$PLAYTABLE_BIN" ] || cargo build --locked --bin playtable
-"$venv/bin/python" -m pytest -q python/tests "$@"
+# Temporary files under the build folder, not /tmp (pytest keeps its last three runs there:
+# the dataset tests alone write ~0.6 GB a run); kept when a test fails, removed otherwise.
+basetemp="$target/pytest-tmp"
+"$venv/bin/python" -m pytest -q --basetemp "$basetemp" python/tests "$@"
+rm -rf "$basetemp"

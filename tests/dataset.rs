@@ -41,15 +41,20 @@ fn generate(dir: &Path, jobs: usize, observer: Option<&dyn Observer>) -> Result<
     Ok(())
 }
 
-/// The dataset every test reads (generated once per test binary, with one worker).
+/// The dataset every test reads (generated once per test binary, with one worker). It lives
+/// in cargo's per-target scratch folder and is regenerated on each run: a static is never
+/// dropped, so a temporary folder would be left behind in /tmp (230 MB per run).
 fn dataset() -> &'static Path {
-    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
-        generate(dir.path(), 1, None).unwrap();
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("dataset-shared");
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir).unwrap();
+        }
+        std::fs::create_dir_all(&dir).unwrap();
+        generate(&dir, 1, None).unwrap();
         dir
     })
-    .path()
 }
 
 /// Every file under `dir` (but the run's lock and timing files) with an FNV hash of its bytes.
