@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite: system packages, formatting, lints, every Rust test of the workspace,
-# then the Python package's tests (built with maturin into a venv under the build folder) and
-# the HTML report's check in headless chromium.
+# then the Python package's tests (built with maturin into a venv under the build folder), the
+# HTML report's check in headless chromium and the learned baseline's gate.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup.sh
@@ -19,3 +19,5 @@ cargo test --workspace --exclude playtable-python --locked
 ./scripts/python-test.sh
 # report.html in a real browser (headless chromium).
 ./scripts/report-test.sh
+# The committed learned baseline must keep its score on a fixed chain subset.
+./scripts/baseline-gate.sh

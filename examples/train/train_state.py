@@ -17,70 +17,39 @@ An MLP predicts the six motion numbers (mean squared error, outputs in [-1, 1]) 
 (binary cross-entropy; exported as a number in [-1, 1], whose sign opens or closes).
 
 Seeded (torch, numpy, the batch order): the same data, seed and torch version give the same
-weights. Checkpoints go to OUT.ckpt after every epoch.
+weights. Checkpoints go to OUT.ckpt after every epoch. `--chains N` trains on the first N
+chains only (the data-size curve in the README).
 """
 
-import argparse
-import json
-import math
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-TASKS = 34
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import (TASKS, Progress, arguments, bc_loss, chunks, export, robot_features, scene_features,  # noqa: E402
+                    seed_everything, squash, subtasks, task_names)
 
 
-def task_names(dataset: Path) -> list:
-    """The task table's order (what `task_index` means to the runtime)."""
-    try:
-        import playtable
-
-        return [t["name"] for t in playtable.tasks()]
-    except ImportError:
-        path = dataset / "tasks.json"
-        if path.exists():
-            return json.loads(path.read_text())
-        sys.exit("needs playtable's Python package (for the task order), or DATASET/tasks.json "
-                 "(`playtable tasks list --json`)")
-
-
-def load(dataset: Path, split: str, names: list, chunk: int):
-    """Inputs, task indices and actions of every finished subtask's frames."""
-    lines = [json.loads(l) for l in (dataset / "subtasks.jsonl").read_text().splitlines() if l.strip()]
+def load(dataset: Path, split: str, names: list, chunk: int, limit_chains=None):
+    """Inputs, task indices and action chunks of every finished subtask's frames."""
     robot, scene, task, action = [], [], [], []
-    for s in lines:
-        if s["split"] != split or not s["done"]:
-            continue
-        k = names.index(s["task"])
+    for k, start, end in subtasks(dataset, split, names, limit_chains):
         acts = []
-        for i in range(s["start"], s["end"]):
+        for i in range(start, end):
             with np.load(dataset / split / f"episode_{i:07d}.npz") as f:
                 robot.append(f["robot_obs"])
                 scene.append(f["scene_obs"])
                 acts.append(f["rel_actions"])
             task.append(k)
-        # Each frame's target: its action and the next chunk-1 of the subtask (the last one
-        # repeated past its end).
-        acts = np.stack(acts)
-        for j in range(len(acts)):
-            idx = np.minimum(np.arange(j, j + chunk), len(acts) - 1)
-            action.append(acts[idx])
-    if not robot:
-        sys.exit(f"{dataset}: no finished subtasks in {split}/")
-    return (np.stack(robot), np.stack(scene), np.array(task, dtype=np.int64), np.stack(action))
+        action.append(chunks(np.stack(acts), chunk))
+    return (np.stack(robot), np.stack(scene), np.array(task, dtype=np.int64), np.concatenate(action))
 
 
 def features(robot_obs, scene_obs):
-    """Angles as sin and cos: robot_obs[3:6] and each block's Euler angles."""
-    parts = [robot_obs[:, 0:3], torch.sin(robot_obs[:, 3:6]), torch.cos(robot_obs[:, 3:6]), robot_obs[:, 6:15],
-             scene_obs[:, 0:6]]
-    for b in range(6, scene_obs.shape[1], 6):
-        parts += [scene_obs[:, b:b + 3], torch.sin(scene_obs[:, b + 3:b + 6]), torch.cos(scene_obs[:, b + 3:b + 6])]
-    return torch.cat(parts, dim=1)
+    return torch.cat([robot_features(robot_obs), scene_features(scene_obs)], dim=1)
 
 
 class StatePolicy(nn.Module):
@@ -96,76 +65,57 @@ class StatePolicy(nn.Module):
             nn.Linear(hidden, 7 * chunk),
         )
 
-    def logits(self, robot_obs, scene_obs, task_index):
+    def logits(self, robot_obs, scene_obs, task_index, noise: float = 0.0, gen=None):
         x = (features(robot_obs, scene_obs) - self.mean) / self.std
+        if noise:
+            # Training only: Gaussian noise on the standardized inputs, so that states a little
+            # off the expert's path still map to its actions.
+            x = x + noise * torch.randn(x.shape, generator=gen)
         onehot = nn.functional.one_hot(task_index, TASKS).to(x.dtype)
         return self.net(torch.cat([x, onehot], dim=1)).view(-1, self.chunk, 7)
 
     def forward(self, robot_obs, scene_obs, task_index):
-        y = self.logits(robot_obs, scene_obs, task_index)
-        # [batch, chunk, 7]; tanh(z/2) = 2σ(z) - 1 for the gripper.
-        return torch.cat([torch.tanh(y[..., :6]), torch.tanh(y[..., 6:7] / 2)], dim=2)
+        return squash(self.logits(robot_obs, scene_obs, task_index))
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("dataset", type=Path)
-    p.add_argument("--out", type=Path, required=True)
-    p.add_argument("--epochs", type=int, default=40)
-    p.add_argument("--batch", type=int, default=256)
-    p.add_argument("--hidden", type=int, default=256)
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--chunk", type=int, default=8, help="actions predicted per call")
-    p.add_argument("--execute", type=int, default=4, help="of which the runtime executes this many")
+    p = arguments(__doc__, epochs=40, batch=256, hidden=256, lr=1e-3)
+    p.add_argument("--noise", type=float, default=0.0,
+                   help="std of Gaussian noise added to the standardized inputs in training")
     args = p.parse_args()
-    torch.manual_seed(args.seed)
-    np.random.seed(args.seed)
-    torch.set_num_threads(args.threads)
-    started = time.time()
+    gen = seed_everything(args.seed, args.threads)
 
     names = task_names(args.dataset)
-    robot, scene, task, action = (torch.from_numpy(a) for a in load(args.dataset, "training", names, args.chunk))
+    robot, scene, task, action = (torch.from_numpy(a) for a in
+                                  load(args.dataset, "training", names, args.chunk, args.chains))
     n = len(task)
     feats = features(robot, scene)
     mean, std = feats.mean(0), feats.std(0).clamp_min(1e-3)
     model = StatePolicy(feats.shape[1], args.hidden, mean, std, args.chunk)
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=args.epochs)
-    grip = (action[..., 6:7] > 0).to(torch.float32)
-    gen = torch.Generator().manual_seed(args.seed)
+    batches = (n + args.batch - 1) // args.batch
+    progress = Progress(args.epochs, batches)
     print(f"{n} frames from {args.dataset}, {feats.shape[1]} features; {args.epochs} epochs", flush=True)
     for epoch in range(args.epochs):
         order = torch.randperm(n, generator=gen)
         total = 0.0
-        for b in range(0, n, args.batch):
-            i = order[b:b + args.batch]
-            y = model.logits(robot[i], scene[i], task[i])
-            loss = nn.functional.mse_loss(torch.tanh(y[..., :6]), action[i][..., :6]) + \
-                0.1 * nn.functional.binary_cross_entropy_with_logits(y[..., 6:7], grip[i])
+        for b in range(batches):
+            i = order[b * args.batch:(b + 1) * args.batch]
+            loss = bc_loss(model.logits(robot[i], scene[i], task[i], args.noise, gen), action[i])
             opt.zero_grad()
             loss.backward()
             opt.step()
             total += loss.item() * len(i)
+            progress.batch(epoch, b + 1, loss.item())
         sched.step()
-        print(f"epoch {epoch + 1:3d}/{args.epochs}  loss {total / n:.5f}  [{time.time() - started:.0f} s]", flush=True)
+        progress.epoch(epoch, total / n)
         torch.save({"model": model.state_dict(), "epoch": epoch + 1, "args": vars(args)}, str(args.out) + ".ckpt")
 
-    model.eval()
-    dummy = (robot[:1], scene[:1], task[:1])
-    torch.onnx.export(model, dummy, str(args.out), input_names=["robot_obs", "scene_obs", "task_index"],
-                      output_names=["action"], opset_version=17,
-                      dynamic_axes={k: {0: "batch"} for k in ["robot_obs", "scene_obs", "task_index", "action"]})
-    import onnx
-
-    m = onnx.load(str(args.out))
-    for k, v in {"playtable.action_type": "cartesian_rel", "playtable.execute": str(args.execute),
-                 "playtable.trained_on": f"{args.dataset.name}: {n} frames, seed {args.seed}, {args.epochs} epochs"}.items():
-        e = m.metadata_props.add()
-        e.key, e.value = k, v
-    onnx.save(m, str(args.out))
-    print(f"wrote {args.out} ({args.out.stat().st_size} bytes) in {time.time() - started:.0f} s", flush=True)
+    chains = f"first {args.chains} chains" if args.chains else "all chains"
+    export(model, {"robot_obs": robot[:1], "scene_obs": scene[:1], "task_index": task[:1]}, args.out,
+           args.execute, f"{args.dataset.name} ({chains}): {n} frames, seed {args.seed}, {args.epochs} epochs")
+    print(f"wrote {args.out} ({args.out.stat().st_size} bytes) in {progress.elapsed():.0f} s", flush=True)
 
 
 if __name__ == "__main__":
