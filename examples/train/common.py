@@ -107,6 +107,8 @@ def arguments(doc: str, epochs: int, batch: int, hidden: int, lr: float):
     p.add_argument("--chunk", type=int, default=8, help="actions predicted per call")
     p.add_argument("--execute", type=int, default=4, help="of which the runtime executes this many")
     p.add_argument("--chains", type=int, help="train on the first N chains of the dataset only")
+    p.add_argument("--noise", type=float, default=0.0,
+                   help="std of Gaussian noise added to the standardized state inputs in training")
     return p
 
 
@@ -115,6 +117,38 @@ def seed_everything(seed: int, threads: int) -> torch.Generator:
     np.random.seed(seed)
     torch.set_num_threads(threads)
     return torch.Generator().manual_seed(seed)
+
+
+def fit(model: nn.Module, n: int, loss_of, args, gen: torch.Generator) -> "Progress":
+    """The training loop both scripts share: AdamW (weight decay 1e-4) with cosine decay over
+    `args.epochs`, a seeded shuffle of the `n` frames each epoch, `loss_of(indices)` per batch,
+    and a checkpoint (`OUT.ckpt`) after every epoch. Returns the progress (for its clock)."""
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=args.epochs)
+    batches = (n + args.batch - 1) // args.batch
+    progress = Progress(args.epochs, batches)
+    for epoch in range(args.epochs):
+        model.train()
+        order = torch.randperm(n, generator=gen)
+        total = 0.0
+        for b in range(batches):
+            i = order[b * args.batch:(b + 1) * args.batch]
+            loss = loss_of(i)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item() * len(i)
+            progress.batch(epoch, b + 1, loss.item())
+        sched.step()
+        progress.epoch(epoch, total / n)
+        torch.save({"model": model.state_dict(), "epoch": epoch + 1, "args": vars(args)}, str(args.out) + ".ckpt")
+    return progress
+
+
+def jitter(x: torch.Tensor, noise: float, gen: torch.Generator) -> torch.Tensor:
+    """Training only: Gaussian noise on standardized inputs, so that states a little off the
+    expert's path still map to its actions (the covariate shift behaviour cloning suffers)."""
+    return x + noise * torch.randn(x.shape, generator=gen) if noise else x
 
 
 class Progress:

@@ -29,8 +29,8 @@ import torch
 from torch import nn
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import (TASKS, Progress, arguments, bc_loss, chunks, export, robot_features, scene_features,  # noqa: E402
-                    seed_everything, squash, subtasks, task_names)
+from common import (TASKS, arguments, bc_loss, chunks, export, fit, jitter, robot_features,  # noqa: E402
+                    scene_features, seed_everything, squash, subtasks, task_names)
 
 
 def load(dataset: Path, split: str, names: list, chunk: int, limit_chains=None):
@@ -66,11 +66,7 @@ class StatePolicy(nn.Module):
         )
 
     def logits(self, robot_obs, scene_obs, task_index, noise: float = 0.0, gen=None):
-        x = (features(robot_obs, scene_obs) - self.mean) / self.std
-        if noise:
-            # Training only: Gaussian noise on the standardized inputs, so that states a little
-            # off the expert's path still map to its actions.
-            x = x + noise * torch.randn(x.shape, generator=gen)
+        x = jitter((features(robot_obs, scene_obs) - self.mean) / self.std, noise, gen)
         onehot = nn.functional.one_hot(task_index, TASKS).to(x.dtype)
         return self.net(torch.cat([x, onehot], dim=1)).view(-1, self.chunk, 7)
 
@@ -79,10 +75,7 @@ class StatePolicy(nn.Module):
 
 
 def main() -> None:
-    p = arguments(__doc__, epochs=40, batch=256, hidden=256, lr=1e-3)
-    p.add_argument("--noise", type=float, default=0.0,
-                   help="std of Gaussian noise added to the standardized inputs in training")
-    args = p.parse_args()
+    args = arguments(__doc__, epochs=40, batch=256, hidden=256, lr=1e-3).parse_args()
     gen = seed_everything(args.seed, args.threads)
 
     names = task_names(args.dataset)
@@ -92,25 +85,9 @@ def main() -> None:
     feats = features(robot, scene)
     mean, std = feats.mean(0), feats.std(0).clamp_min(1e-3)
     model = StatePolicy(feats.shape[1], args.hidden, mean, std, args.chunk)
-    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=args.epochs)
-    batches = (n + args.batch - 1) // args.batch
-    progress = Progress(args.epochs, batches)
     print(f"{n} frames from {args.dataset}, {feats.shape[1]} features; {args.epochs} epochs", flush=True)
-    for epoch in range(args.epochs):
-        order = torch.randperm(n, generator=gen)
-        total = 0.0
-        for b in range(batches):
-            i = order[b * args.batch:(b + 1) * args.batch]
-            loss = bc_loss(model.logits(robot[i], scene[i], task[i], args.noise, gen), action[i])
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += loss.item() * len(i)
-            progress.batch(epoch, b + 1, loss.item())
-        sched.step()
-        progress.epoch(epoch, total / n)
-        torch.save({"model": model.state_dict(), "epoch": epoch + 1, "args": vars(args)}, str(args.out) + ".ckpt")
+    progress = fit(model, n, lambda i: bc_loss(model.logits(robot[i], scene[i], task[i], args.noise, gen), action[i]),
+                   args, gen)
 
     chains = f"first {args.chains} chains" if args.chains else "all chains"
     export(model, {"robot_obs": robot[:1], "scene_obs": scene[:1], "task_index": task[:1]}, args.out,

@@ -32,14 +32,15 @@ import torch
 from torch import nn
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import (TASKS, Progress, arguments, bc_loss, chunks, export, robot_features, seed_everything,  # noqa: E402
-                    squash, subtasks, task_names)
+from common import (TASKS, arguments, bc_loss, chunks, export, fit, jitter, robot_features,  # noqa: E402
+                    seed_everything, squash, subtasks, task_names)
 
 
 def halve(img: np.ndarray) -> np.ndarray:
     """[H, W, 3] uint8 -> [H/2, W/2, 3] uint8, the mean of each 2x2 block (rounded)."""
-    h, w, c = img.shape
-    return (img.reshape(h // 2, 2, w // 2, 2, c).astype(np.uint16).sum(axis=(1, 3)) + 2) // 4
+    # Four strided views summed (not a reshape and a sum over axes: 30x faster, same numbers).
+    x = img.astype(np.uint16)
+    return (x[0::2, 0::2] + x[1::2, 0::2] + x[0::2, 1::2] + x[1::2, 1::2] + 2) // 4
 
 
 def load(dataset: Path, split: str, names: list, chunk: int, limit_chains=None):
@@ -95,9 +96,9 @@ class VisionPolicy(nn.Module):
         """uint8 [B, H, W, 3] -> float [B, 3, H, W] in [-0.5, 0.5]."""
         return img.permute(0, 3, 1, 2).to(torch.float32) / 255.0 - 0.5
 
-    def logits(self, static_half, rgb_gripper, robot_obs, task_index):
+    def logits(self, static_half, rgb_gripper, robot_obs, task_index, noise: float = 0.0, gen=None):
         """From the static image already halved (training holds it so)."""
-        x = (robot_features(robot_obs) - self.mean) / self.std
+        x = jitter((robot_features(robot_obs) - self.mean) / self.std, noise, gen)
         onehot = nn.functional.one_hot(task_index, TASKS).to(x.dtype)
         z = torch.cat([self.static(static_half), self.gripper(rgb_gripper), x, onehot], dim=1)
         return self.head(z).view(-1, self.chunk, 7)
@@ -131,30 +132,16 @@ def main() -> None:
     n = len(task)
     feats = robot_features(robot)
     model = VisionPolicy(feats.mean(0), feats.std(0).clamp_min(1e-3), args.chunk, args.hidden)
-    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=1e-4)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=args.epochs)
-    batches = (n + args.batch - 1) // args.batch
-    progress = Progress(args.epochs, batches)
     params = sum(q.numel() for q in model.parameters())
     print(f"{n} frames from {args.dataset}; {params} parameters; {args.epochs} epochs", flush=True)
-    for epoch in range(args.epochs):
-        model.train()
-        order = torch.randperm(n, generator=gen)
-        total = 0.0
-        for b in range(batches):
-            i = order[b * args.batch:(b + 1) * args.batch]
-            s, g = model.pixels(static[i]), model.pixels(gripper[i])
-            if args.shift:
-                s, g = shift(s, args.shift, gen), shift(g, args.shift, gen)
-            loss = bc_loss(model.logits(s, g, robot[i], task[i]), action[i])
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += loss.item() * len(i)
-            progress.batch(epoch, b + 1, loss.item())
-        sched.step()
-        progress.epoch(epoch, total / n)
-        torch.save({"model": model.state_dict(), "epoch": epoch + 1, "args": vars(args)}, str(args.out) + ".ckpt")
+
+    def loss_of(i):
+        s, g = model.pixels(static[i]), model.pixels(gripper[i])
+        if args.shift:
+            s, g = shift(s, args.shift, gen), shift(g, args.shift, gen)
+        return bc_loss(model.logits(s, g, robot[i], task[i], args.noise, gen), action[i])
+
+    progress = fit(model, n, loss_of, args, gen)
 
     # The export's inputs are what the runtime feeds: full-size uint8 images.
     full = torch.zeros((1, 200, 200, 3), dtype=torch.uint8)
