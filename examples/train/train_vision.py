@@ -20,8 +20,9 @@ augmentation that mattered most for pixel-based BC in the literature; none at te
 The graph takes the runtime's uint8 HWC images as they are: the casts, the layout change,
 the scaling and the 2x average are inside it.
 
-Memory: images are held as uint8 (the static one already halved): ~50 KB per frame, ~1.7 GB
-for 100 chains. Seeded like the state baseline.
+Memory: images are held as uint8 (the static one already halved): ~50 KB per frame, 3.2 GB
+for the 63k frames of 200 chains (6.5 GB peak for the process). Seeded like the state
+baseline; with `--threads 2` (what baselines/vision.onnx used) results depend on that count.
 """
 
 import sys
