@@ -1,6 +1,8 @@
 //! `Env`: the simulated world plus its cameras, rendered off-screen.
 
-use playtable_render::{CameraSpec, Frame, Item, Lens, Material, Pattern, Renderer, Shape};
+use playtable_render::{
+    CameraSpec, Frame, Item, Lens, Lighting, Material, Pattern, Renderer, Shape, View,
+};
 use playtable_sim::urdf::VisualGeometry;
 use playtable_sim::{Action, Finish, Scene, World};
 use rapier3d::math::Vector;
@@ -117,7 +119,7 @@ impl Env {
     /// Renders the world from cameras of one's own (a preview's), lit as the scene says.
     pub fn render_views(&mut self, specs: &[CameraSpec]) -> Result<Vec<Frame>, EnvError> {
         let renderer = self.renderer.as_mut().ok_or(EnvError::NoRenderer)?;
-        set_scene_lighting(renderer, &self.world);
+        renderer.set_lighting(scene_lighting(&self.world));
         Ok(renderer.render(&items(&self.world), specs)?)
     }
 
@@ -136,24 +138,54 @@ fn render_cameras(
     let Some(renderer) = renderer else {
         return Ok(Vec::new());
     };
-    let cams = camera_specs(world)?;
-    let specs: Vec<CameraSpec> = cams.iter().map(|(_, s)| *s).collect();
-    set_scene_lighting(renderer, world);
-    let frames = renderer.render(&items(world), &specs)?;
+    Ok(render_worlds(renderer, &[world])?.pop().unwrap_or_default())
+}
+
+/// Renders every camera of several worlds in one submission ([`Renderer::render_many`]): the
+/// images of each world are exactly those it would get rendered alone.
+pub fn render_worlds(
+    renderer: &mut Renderer,
+    worlds: &[&World],
+) -> Result<Vec<Vec<CameraImage>>, EnvError> {
+    let mut cams = Vec::with_capacity(worlds.len());
+    let mut specs = Vec::with_capacity(worlds.len());
+    let mut all_items = Vec::with_capacity(worlds.len());
+    for world in worlds {
+        let c = camera_specs(world)?;
+        specs.push(c.iter().map(|(_, s)| *s).collect::<Vec<CameraSpec>>());
+        cams.push(c);
+        all_items.push(items(world));
+    }
+    let views: Vec<View<'_>> = worlds
+        .iter()
+        .zip(&all_items)
+        .zip(&specs)
+        .map(|((world, items), cameras)| View {
+            items,
+            cameras,
+            lighting: scene_lighting(world),
+        })
+        .collect();
+    let frames = renderer.render_many(&views)?;
     Ok(cams
         .into_iter()
         .zip(frames)
-        .map(|((name, spec), frame)| CameraImage { name, spec, frame })
+        .map(|(cams, frames)| {
+            cams.into_iter()
+                .zip(frames)
+                .map(|((name, spec), frame)| CameraImage { name, spec, frame })
+                .collect()
+        })
         .collect())
 }
 
-/// Lights the renderer as the world's scene says (`[lighting]`, varied by `eval --vary`).
-fn set_scene_lighting(renderer: &mut Renderer, world: &World) {
+/// The lighting of the world's scene (`[lighting]`, varied by `eval --vary`).
+fn scene_lighting(world: &World) -> Lighting {
     let l = &world.scene.lighting;
-    renderer.set_lighting(playtable_render::Lighting {
+    Lighting {
         toward_light: l.toward_light,
         ambient: l.ambient,
-    });
+    }
 }
 
 /// The world's visuals as renderer items.

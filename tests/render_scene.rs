@@ -274,3 +274,36 @@ fn the_golden_check_fails_when_a_block_is_missing() {
     let depth = compare_depth(&depth.expect("golden depth"), &im.frame);
     assert!(depth.is_err(), "depth check passed without the blue block");
 }
+
+#[test]
+fn worlds_rendered_in_one_submission_look_as_each_alone() {
+    // Three worlds in different states, one of them under other lighting: rendered together
+    // (one submission, one readback), each gets exactly the images it gets alone.
+    let scene = Scene::load("D").unwrap();
+    let mut dim = scene.clone();
+    dim.lighting.ambient = 0.2;
+    dim.lighting.toward_light = [-0.3, 0.2, 1.0];
+    let mut alone = Vec::new();
+    let mut worlds = Vec::new();
+    for (seed, scene) in [(1, &scene), (2, &dim), (3, &scene)] {
+        let mut e = Env::new(scene, true).expect("renderer (run scripts/setup.sh)");
+        e.world.reset_random(seed).unwrap();
+        alone.push(e.render().unwrap());
+        worlds.push(e);
+    }
+    let mut renderer = playtable::render::Renderer::new().unwrap();
+    let refs: Vec<&playtable::sim::World> = worlds.iter().map(|e| &e.world).collect();
+    let together = playtable::env::render_worlds(&mut renderer, &refs).unwrap();
+    assert_eq!(together.len(), 3);
+    for (w, (a, t)) in alone.iter().zip(&together).enumerate() {
+        assert_eq!(a.len(), t.len());
+        for (x, y) in a.iter().zip(t) {
+            assert_eq!(x.name, y.name);
+            assert!(x.frame == y.frame, "world {w}, camera {}", x.name);
+        }
+    }
+    assert!(
+        alone[0][0].frame != alone[1][0].frame,
+        "the worlds should look different"
+    );
+}

@@ -1,14 +1,17 @@
-//! The wgpu device, pipeline, meshes, per-size render targets and readback.
+//! The wgpu device, pipeline, meshes, per-camera render targets and the shared readback.
 
 use std::collections::BTreeMap;
 use std::sync::mpsc;
+use std::time::Instant;
 
 use bytemuck::{Pod, Zeroable};
 use glam::{Mat3, Mat4};
 use wgpu::util::DeviceExt;
 
 use crate::mesh::{MeshData, Vertex};
-use crate::{CameraSpec, Frame, Item, Lighting, MeshId, Pattern, RenderError, Shape};
+use crate::{
+    CameraSpec, Frame, Item, Lighting, MeshId, Pattern, RenderError, RenderStats, Shape, View,
+};
 
 const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const LINEAR_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
@@ -54,7 +57,6 @@ struct Instance {
     model: [f32; 16],
     normal: [f32; 12],
     color: [f32; 4],
-    pattern: [f32; 4],
 }
 
 struct GpuMesh {
@@ -71,15 +73,31 @@ struct Targets {
     z: wgpu::TextureView,
     color_view: wgpu::TextureView,
     depth_view: wgpu::TextureView,
-    readback: wgpu::Buffer,
     padded_row: u32,
+}
+
+/// One draw call: a mesh, the pattern (pipeline) it is drawn with and the range of its
+/// instances in the instance buffer.
+struct Draw {
+    mesh: MeshId,
+    pattern: Pattern,
+    instances: std::ops::Range<u32>,
+}
+
+fn pipeline_index(p: Pattern) -> usize {
+    match p {
+        Pattern::Plain => 0,
+        Pattern::Wood => 1,
+        Pattern::Checker => 2,
+    }
 }
 
 /// An off-screen renderer on one wgpu device.
 pub struct Renderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
-    pipeline: wgpu::RenderPipeline,
+    /// Pipelines for [`Pattern::Plain`], [`Pattern::Wood`], [`Pattern::Checker`].
+    pipelines: [wgpu::RenderPipeline; 3],
     bind_layout: wgpu::BindGroupLayout,
     uniforms: Vec<(wgpu::Buffer, wgpu::BindGroup)>,
     meshes: Vec<GpuMesh>,
@@ -87,10 +105,14 @@ pub struct Renderer {
     unit_box: MeshId,
     unit_cylinder: MeshId,
     unit_sphere: MeshId,
+    /// Render targets per camera slot (the n-th camera of a render call).
     targets: Vec<Targets>,
+    /// One mappable buffer all cameras' pixels are copied into.
+    readback: Option<wgpu::Buffer>,
     instances: Option<(wgpu::Buffer, usize)>,
     identity: AdapterIdentity,
     lighting: Lighting,
+    timings: RenderStats,
 }
 
 /// The names `WGPU_BACKEND` may list (comma-separated), as wgpu reads them.
@@ -188,69 +210,77 @@ impl Renderer {
         });
         let instance_attrs = wgpu::vertex_attr_array![
             2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4,
-            6 => Float32x4, 7 => Float32x4, 8 => Float32x4, 9 => Float32x4, 10 => Float32x4
+            6 => Float32x4, 7 => Float32x4, 8 => Float32x4, 9 => Float32x4
         ];
         let vertex_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("playtable"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs"),
-                compilation_options: Default::default(),
-                buffers: &[
-                    Some(wgpu::VertexBufferLayout {
-                        array_stride: std::mem::size_of::<Vertex>() as u64,
-                        step_mode: wgpu::VertexStepMode::Vertex,
-                        attributes: &vertex_attrs,
-                    }),
-                    Some(wgpu::VertexBufferLayout {
-                        array_stride: std::mem::size_of::<Instance>() as u64,
-                        step_mode: wgpu::VertexStepMode::Instance,
-                        attributes: &instance_attrs,
-                    }),
-                ],
-            },
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                front_face: wgpu::FrontFace::Ccw,
-                // Back faces are culled (as pybullet does), so a camera inside its own link's
-                // visual box sees out of it.
-                cull_mode: Some(wgpu::Face::Back),
-                ..Default::default()
-            },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: Z_FORMAT,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs"),
-                compilation_options: Default::default(),
-                targets: &[
-                    Some(wgpu::ColorTargetState {
-                        format: COLOR_FORMAT,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    }),
-                    Some(wgpu::ColorTargetState {
-                        format: LINEAR_DEPTH_FORMAT,
-                        blend: None,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    }),
-                ],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        // One pipeline per pattern, in `Pattern` order (see the shader's PATTERN).
+        let pipeline_for = |pattern: f64| {
+            let constants = [("PATTERN", pattern)];
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("playtable"),
+                layout: Some(&layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some("vs"),
+                    compilation_options: Default::default(),
+                    buffers: &[
+                        Some(wgpu::VertexBufferLayout {
+                            array_stride: std::mem::size_of::<Vertex>() as u64,
+                            step_mode: wgpu::VertexStepMode::Vertex,
+                            attributes: &vertex_attrs,
+                        }),
+                        Some(wgpu::VertexBufferLayout {
+                            array_stride: std::mem::size_of::<Instance>() as u64,
+                            step_mode: wgpu::VertexStepMode::Instance,
+                            attributes: &instance_attrs,
+                        }),
+                    ],
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    front_face: wgpu::FrontFace::Ccw,
+                    // Back faces are culled (as pybullet does), so a camera inside its own link's
+                    // visual box sees out of it.
+                    cull_mode: Some(wgpu::Face::Back),
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: Z_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some("fs"),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &constants,
+                        ..Default::default()
+                    },
+                    targets: &[
+                        Some(wgpu::ColorTargetState {
+                            format: COLOR_FORMAT,
+                            blend: None,
+                            write_mask: wgpu::ColorWrites::ALL,
+                        }),
+                        Some(wgpu::ColorTargetState {
+                            format: LINEAR_DEPTH_FORMAT,
+                            blend: None,
+                            write_mask: wgpu::ColorWrites::ALL,
+                        }),
+                    ],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let pipelines = [pipeline_for(0.0), pipeline_for(1.0), pipeline_for(2.0)];
         let mut r = Renderer {
             device,
             queue,
-            pipeline,
+            pipelines,
             bind_layout,
             uniforms: Vec::new(),
             meshes: Vec::new(),
@@ -259,9 +289,11 @@ impl Renderer {
             unit_cylinder: MeshId(0),
             unit_sphere: MeshId(0),
             targets: Vec::new(),
+            readback: None,
             instances: None,
             identity,
             lighting: Lighting::default(),
+            timings: RenderStats::default(),
         };
         r.unit_box = r.add_mesh(&MeshData::unit_box());
         r.unit_cylinder = r.add_mesh(&MeshData::unit_cylinder(20));
@@ -325,13 +357,15 @@ impl Renderer {
         }
     }
 
-    fn targets_for(&mut self, width: u32, height: u32) -> usize {
-        if let Some(i) = self
+    /// The render targets of camera slot `slot` (the slot-th camera of a render call), made
+    /// or remade at this size.
+    fn target_slot(&mut self, slot: usize, width: u32, height: u32) {
+        if self
             .targets
-            .iter()
-            .position(|t| t.width == width && t.height == height)
+            .get(slot)
+            .is_some_and(|t| (t.width, t.height) == (width, height))
         {
-            return i;
+            return;
         }
         let size = wgpu::Extent3d {
             width,
@@ -355,14 +389,7 @@ impl Renderer {
         let linear_depth = tex(LINEAR_DEPTH_FORMAT, rw, "linear depth");
         let z = tex(Z_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT, "z")
             .create_view(&Default::default());
-        let padded_row = align(width * 4, wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
-        let readback = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: 2 * (padded_row * height) as u64,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
-        self.targets.push(Targets {
+        let targets = Targets {
             width,
             height,
             color_view: color.create_view(&Default::default()),
@@ -370,10 +397,26 @@ impl Renderer {
             color,
             linear_depth,
             z,
-            readback,
-            padded_row,
-        });
-        self.targets.len() - 1
+            padded_row: align(width * 4, wgpu::COPY_BYTES_PER_ROW_ALIGNMENT),
+        };
+        if slot < self.targets.len() {
+            self.targets[slot] = targets;
+        } else {
+            self.targets.push(targets);
+        }
+    }
+
+    /// The shared readback buffer, grown to at least `size` bytes.
+    fn readback_of(&mut self, size: u64) -> &wgpu::Buffer {
+        if self.readback.as_ref().is_none_or(|b| b.size() < size) {
+            self.readback = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("readback"),
+                size: size.next_power_of_two(),
+                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                mapped_at_creation: false,
+            }));
+        }
+        self.readback.as_ref().expect("allocated above")
     }
 
     fn uniform_slot(&mut self, i: usize) {
@@ -396,48 +439,68 @@ impl Renderer {
         }
     }
 
-    /// Renders `items` from every camera and reads colour and depth back.
+    /// What the last render call drew and where its time went.
+    pub fn last_stats(&self) -> RenderStats {
+        self.timings
+    }
+
+    /// Renders `items` from every camera, lit by [`Renderer::set_lighting`]'s lighting, and
+    /// reads colour and depth back.
     pub fn render(
         &mut self,
         items: &[Item],
         cameras: &[CameraSpec],
     ) -> Result<Vec<Frame>, RenderError> {
-        for (index, c) in cameras.iter().enumerate() {
+        let view = View {
+            items,
+            cameras,
+            lighting: self.lighting,
+        };
+        Ok(self.render_many(&[view])?.pop().unwrap_or_default())
+    }
+
+    /// Renders several views (several worlds, each with its own cameras and lighting) in one
+    /// submission with one readback, so that the fixed cost of a submission and of mapping
+    /// memory is paid once for all of them. Each view's frames are exactly those
+    /// [`Renderer::render`] gives for it alone. Camera errors are indexed over all views'
+    /// cameras in order.
+    pub fn render_many(&mut self, views: &[View<'_>]) -> Result<Vec<Vec<Frame>>, RenderError> {
+        let started = Instant::now();
+        for (index, c) in views.iter().flat_map(|v| v.cameras).enumerate() {
             if let Some(message) = c.problem() {
                 return Err(RenderError::Camera { index, message });
             }
         }
-        // Batch instances by mesh in first-appearance order, so draw order is deterministic.
-        let mut batches: Vec<(MeshId, Vec<Instance>)> = Vec::new();
-        for item in items {
-            let (mesh, scale) = self.mesh_for(&item.shape);
-            let model =
-                Mat4::from_cols_array(&item.world_from_item) * Mat4::from_scale(scale.into());
-            let n = Mat3::from_mat4(model).inverse().transpose();
-            let mut normal = [0.0f32; 12];
-            for (c, col) in [n.x_axis, n.y_axis, n.z_axis].iter().enumerate() {
-                normal[c * 4..c * 4 + 3].copy_from_slice(&col.to_array());
+        // Each view's instances grouped by mesh in first-appearance order (so draw order is
+        // deterministic), all views' groups in one instance buffer.
+        let mut flat: Vec<Instance> = Vec::new();
+        let mut draws: Vec<Vec<Draw>> = Vec::with_capacity(views.len());
+        for view in views {
+            let mut batches: Vec<(MeshId, Vec<(Pattern, Instance)>)> = Vec::new();
+            for item in view.items {
+                let (mesh, inst) = self.instance(item);
+                let inst = (item.material.pattern, inst);
+                match batches.iter_mut().find(|(m, _)| *m == mesh) {
+                    Some((_, v)) => v.push(inst),
+                    None => batches.push((mesh, vec![inst])),
+                }
             }
-            let pattern = match item.material.pattern {
-                Pattern::Plain => 0.0,
-                Pattern::Wood => 1.0,
-                Pattern::Checker => 2.0,
-            };
-            let inst = Instance {
-                model: model.to_cols_array(),
-                normal,
-                color: item.material.color,
-                pattern: [pattern, 0.0, 0.0, 0.0],
-            };
-            match batches.iter_mut().find(|(m, _)| *m == mesh) {
-                Some((_, v)) => v.push(inst),
-                None => batches.push((mesh, vec![inst])),
+            // A mesh's instances are drawn in item order, as runs of one pattern each:
+            // primitives rasterize in draw order, so the images equal those of one draw.
+            let mut list = Vec::with_capacity(batches.len());
+            for (mesh, insts) in batches {
+                for run in insts.chunk_by(|a, b| a.0 == b.0) {
+                    let first = flat.len() as u32;
+                    flat.extend(run.iter().map(|(_, inst)| *inst));
+                    list.push(Draw {
+                        mesh,
+                        pattern: run[0].0,
+                        instances: first..flat.len() as u32,
+                    });
+                }
             }
+            draws.push(list);
         }
-        let flat: Vec<Instance> = batches
-            .iter()
-            .flat_map(|(_, v)| v.iter().copied())
-            .collect();
         let needed = flat.len().max(1);
         if self.instances.as_ref().is_none_or(|(_, cap)| *cap < needed) {
             let buf = self.device.create_buffer(&wgpu::BufferDescriptor {
@@ -452,40 +515,27 @@ impl Renderer {
             let (buf, _) = self.instances.as_ref().expect("allocated above");
             self.queue.write_buffer(buf, 0, bytemuck::cast_slice(&flat));
         }
+        let prepared = Instant::now();
 
-        // Cameras of one size share render targets, so each batch holds distinct sizes and is
-        // read back before the next batch draws.
-        let mut frames = Vec::with_capacity(cameras.len());
-        let mut batch: Vec<CameraSpec> = Vec::new();
-        for c in cameras {
-            if batch
-                .iter()
-                .any(|b| (b.width, b.height) == (c.width, c.height))
-            {
-                frames.extend(self.render_batch(&batches, &batch)?);
-                batch.clear();
-            }
-            batch.push(*c);
-        }
-        if !batch.is_empty() {
-            frames.extend(self.render_batch(&batches, &batch)?);
-        }
-        Ok(frames)
-    }
-
-    fn render_batch(
-        &mut self,
-        batches: &[(MeshId, Vec<Instance>)],
-        cameras: &[CameraSpec],
-    ) -> Result<Vec<Frame>, RenderError> {
-        let target_ids: Vec<usize> = cameras
+        // Every camera of every view gets its own slot: targets, uniform and a region of the
+        // readback buffer (colour then depth, rows padded to wgpu's copy alignment).
+        let slots: Vec<(usize, CameraSpec)> = views
             .iter()
-            .map(|c| self.targets_for(c.width, c.height))
+            .enumerate()
+            .flat_map(|(v, view)| view.cameras.iter().map(move |c| (v, *c)))
             .collect();
-        self.uniform_slot(cameras.len().saturating_sub(1));
-        let l = self.lighting;
-        let toward = glam::Vec3::from(l.toward_light).normalize_or_zero();
-        for (i, c) in cameras.iter().enumerate() {
+        let mut offsets = Vec::with_capacity(slots.len());
+        let mut size = 0u64;
+        for (slot, (_, c)) in slots.iter().enumerate() {
+            self.target_slot(slot, c.width, c.height);
+            offsets.push(size);
+            let t = &self.targets[slot];
+            size += 2 * u64::from(t.padded_row) * u64::from(t.height);
+        }
+        self.uniform_slot(slots.len().saturating_sub(1));
+        for (slot, (v, c)) in slots.iter().enumerate() {
+            let l = views[*v].lighting;
+            let toward = glam::Vec3::from(l.toward_light).normalize_or_zero();
             let view = c.view();
             let u = CameraUniform {
                 view_proj: (c.projection() * view).to_cols_array(),
@@ -494,77 +544,19 @@ impl Renderer {
                 _pad: [0.0; 28],
             };
             self.queue
-                .write_buffer(&self.uniforms[i].0, 0, bytemuck::bytes_of(&u));
+                .write_buffer(&self.uniforms[slot].0, 0, bytemuck::bytes_of(&u));
         }
+        self.readback_of(size.max(4));
+        let readback = self.readback.as_ref().expect("allocated above");
 
         let mut encoder = self
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("frame"),
             });
-        for (i, c) in cameras.iter().enumerate() {
-            let t = &self.targets[target_ids[i]];
-            {
-                let far_bits = c.far.to_bits() as f64;
-                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                    label: Some("camera"),
-                    color_attachments: &[
-                        Some(wgpu::RenderPassColorAttachment {
-                            view: &t.color_view,
-                            depth_slice: None,
-                            resolve_target: None,
-                            ops: wgpu::Operations {
-                                load: wgpu::LoadOp::Clear(wgpu::Color {
-                                    r: 0.78,
-                                    g: 0.8,
-                                    b: 0.83,
-                                    a: 1.0,
-                                }),
-                                store: wgpu::StoreOp::Store,
-                            },
-                        }),
-                        Some(wgpu::RenderPassColorAttachment {
-                            view: &t.depth_view,
-                            depth_slice: None,
-                            resolve_target: None,
-                            ops: wgpu::Operations {
-                                load: wgpu::LoadOp::Clear(wgpu::Color {
-                                    r: far_bits,
-                                    g: 0.0,
-                                    b: 0.0,
-                                    a: 0.0,
-                                }),
-                                store: wgpu::StoreOp::Store,
-                            },
-                        }),
-                    ],
-                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                        view: &t.z,
-                        depth_ops: Some(wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(1.0),
-                            store: wgpu::StoreOp::Discard,
-                        }),
-                        stencil_ops: None,
-                    }),
-                    timestamp_writes: None,
-                    occlusion_query_set: None,
-                    multiview_mask: None,
-                });
-                pass.set_pipeline(&self.pipeline);
-                pass.set_bind_group(0, &self.uniforms[i].1, &[]);
-                if let Some((buf, _)) = &self.instances {
-                    pass.set_vertex_buffer(1, buf.slice(..));
-                }
-                let mut first = 0u32;
-                for (mesh, insts) in batches {
-                    let m = &self.meshes[mesh.0];
-                    pass.set_vertex_buffer(0, m.vertices.slice(..));
-                    pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
-                    let n = insts.len() as u32;
-                    pass.draw_indexed(0..m.count, 0, first..first + n);
-                    first += n;
-                }
-            }
+        for (slot, (v, c)) in slots.iter().enumerate() {
+            let t = &self.targets[slot];
+            self.encode_pass(&mut encoder, t, &self.uniforms[slot].1, c.far, &draws[*v]);
             for (k, tex) in [&t.color, &t.linear_depth].into_iter().enumerate() {
                 encoder.copy_texture_to_buffer(
                     wgpu::TexelCopyTextureInfo {
@@ -574,9 +566,9 @@ impl Renderer {
                         aspect: wgpu::TextureAspect::All,
                     },
                     wgpu::TexelCopyBufferInfo {
-                        buffer: &t.readback,
+                        buffer: readback,
                         layout: wgpu::TexelCopyBufferLayout {
-                            offset: (k as u32 * t.padded_row * t.height) as u64,
+                            offset: offsets[slot] + k as u64 * u64::from(t.padded_row * t.height),
                             bytes_per_row: Some(t.padded_row),
                             rows_per_image: Some(t.height),
                         },
@@ -589,58 +581,168 @@ impl Renderer {
                 );
             }
         }
-        self.queue.submit([encoder.finish()]);
-        let mut receivers = Vec::new();
-        for id in &target_ids {
-            let (tx, rx) = mpsc::channel();
-            self.targets[*id]
-                .readback
-                .slice(..)
-                .map_async(wgpu::MapMode::Read, move |r| {
-                    let _ = tx.send(r);
-                });
-            receivers.push(rx);
-        }
+        let command = encoder.finish();
+        let encoded = Instant::now();
+        self.queue.submit([command]);
+        let submitted = Instant::now();
+        let (tx, rx) = mpsc::channel();
+        readback
+            .slice(..size.max(4))
+            .map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| RenderError::Readback(e.to_string()))?;
-        let mut frames = Vec::with_capacity(cameras.len());
-        for (id, rx) in target_ids.iter().zip(receivers) {
-            rx.recv()
-                .map_err(|e| RenderError::Readback(e.to_string()))?
+        rx.recv()
+            .map_err(|e| RenderError::Readback(e.to_string()))?
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let waited = Instant::now();
+
+        let mut out: Vec<Vec<Frame>> = views
+            .iter()
+            .map(|v| Vec::with_capacity(v.cameras.len()))
+            .collect();
+        {
+            let data = readback
+                .slice(..size.max(4))
+                .get_mapped_range()
                 .map_err(|e| RenderError::Readback(e.to_string()))?;
-            let t = &self.targets[*id];
-            let (w, h, row) = (t.width as usize, t.height as usize, t.padded_row as usize);
-            let frame = {
-                let data = t
-                    .readback
-                    .slice(..)
-                    .get_mapped_range()
-                    .map_err(|e| RenderError::Readback(e.to_string()))?;
-                let mut rgb = Vec::with_capacity(w * h * 3);
-                let mut depth = Vec::with_capacity(w * h);
-                for y in 0..h {
-                    let c = &data[y * row..y * row + w * 4];
-                    for px in c.chunks_exact(4) {
-                        rgb.extend_from_slice(&px[..3]);
-                    }
-                    let d = &data[(h + y) * row..(h + y) * row + w * 4];
-                    for px in d.chunks_exact(4) {
-                        depth.push(f32::from_bits(u32::from_le_bytes([
-                            px[0], px[1], px[2], px[3],
-                        ])));
-                    }
-                }
-                Frame {
-                    width: t.width,
-                    height: t.height,
-                    rgb,
-                    depth,
-                }
-            };
-            t.readback.unmap();
-            frames.push(frame);
+            for (slot, (v, _)) in slots.iter().enumerate() {
+                let t = &self.targets[slot];
+                let start = offsets[slot] as usize;
+                let bytes = 2 * t.padded_row as usize * t.height as usize;
+                out[*v].push(copy_out(t, &data[start..start + bytes]));
+            }
         }
-        Ok(frames)
+        readback.unmap();
+        let copied = Instant::now();
+        self.timings = RenderStats {
+            prepare: prepared - started,
+            encode: encoded - prepared,
+            submit: submitted - encoded,
+            wait: waited - submitted,
+            copy_out: copied - waited,
+            triangles: slots
+                .iter()
+                .flat_map(|(v, _)| &draws[*v])
+                .map(|d| u64::from(self.meshes[d.mesh.0].count / 3) * d.instances.len() as u64)
+                .sum(),
+            draws: slots.iter().map(|(v, _)| draws[*v].len() as u64).sum(),
+        };
+        Ok(out)
+    }
+
+    /// An item as an instance of a unit mesh.
+    fn instance(&mut self, item: &Item) -> (MeshId, Instance) {
+        let (mesh, scale) = self.mesh_for(&item.shape);
+        let model = Mat4::from_cols_array(&item.world_from_item) * Mat4::from_scale(scale.into());
+        let n = Mat3::from_mat4(model).inverse().transpose();
+        let mut normal = [0.0f32; 12];
+        for (c, col) in [n.x_axis, n.y_axis, n.z_axis].iter().enumerate() {
+            normal[c * 4..c * 4 + 3].copy_from_slice(&col.to_array());
+        }
+        let inst = Instance {
+            model: model.to_cols_array(),
+            normal,
+            color: item.material.color,
+        };
+        (mesh, inst)
+    }
+
+    /// Records one camera's render pass: clear, then every draw of its view.
+    fn encode_pass(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        t: &Targets,
+        uniform: &wgpu::BindGroup,
+        far: f32,
+        draws: &[Draw],
+    ) {
+        // The linear-depth target holds f32 bits; cleared to the far plane.
+        let far_bits = far.to_bits() as f64;
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("camera"),
+            color_attachments: &[
+                Some(wgpu::RenderPassColorAttachment {
+                    view: &t.color_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: 0.78,
+                            g: 0.8,
+                            b: 0.83,
+                            a: 1.0,
+                        }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                }),
+                Some(wgpu::RenderPassColorAttachment {
+                    view: &t.depth_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color {
+                            r: far_bits,
+                            g: 0.0,
+                            b: 0.0,
+                            a: 0.0,
+                        }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                }),
+            ],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &t.z,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, uniform, &[]);
+        if let Some((buf, _)) = &self.instances {
+            pass.set_vertex_buffer(1, buf.slice(..));
+        }
+        let mut pipeline = None;
+        for d in draws {
+            let p = pipeline_index(d.pattern);
+            if pipeline != Some(p) {
+                pass.set_pipeline(&self.pipelines[p]);
+                pipeline = Some(p);
+            }
+            let m = &self.meshes[d.mesh.0];
+            pass.set_vertex_buffer(0, m.vertices.slice(..));
+            pass.set_index_buffer(m.indices.slice(..), wgpu::IndexFormat::Uint32);
+            pass.draw_indexed(0..m.count, 0, d.instances.clone());
+        }
+    }
+}
+
+/// A camera's mapped colour and depth rows (padded) as a frame.
+fn copy_out(t: &Targets, data: &[u8]) -> Frame {
+    let (w, h, row) = (t.width as usize, t.height as usize, t.padded_row as usize);
+    let mut rgb = Vec::with_capacity(w * h * 3);
+    let mut depth = Vec::with_capacity(w * h);
+    for y in 0..h {
+        let c = &data[y * row..y * row + w * 4];
+        for px in c.chunks_exact(4) {
+            rgb.extend_from_slice(&px[..3]);
+        }
+        let d = &data[(h + y) * row..(h + y) * row + w * 4];
+        for px in d.chunks_exact(4) {
+            depth.push(f32::from_le_bytes([px[0], px[1], px[2], px[3]]));
+        }
+    }
+    Frame {
+        width: t.width,
+        height: t.height,
+        rgb,
+        depth,
     }
 }

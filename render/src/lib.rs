@@ -121,6 +121,38 @@ pub struct Frame {
     pub depth: Vec<f32>,
 }
 
+/// One world's frame for [`Renderer::render_many`]: what to draw, from where, how lit.
+#[derive(Debug, Clone, Copy)]
+pub struct View<'a> {
+    /// What to draw.
+    pub items: &'a [Item],
+    /// The cameras, each giving one frame.
+    pub cameras: &'a [CameraSpec],
+    /// The lighting.
+    pub lighting: Lighting,
+}
+
+/// What one render call drew and where its wall time went, stage by stage
+/// ([`Renderer::last_stats`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RenderStats {
+    /// Items turned into mesh instances (model and normal matrices) and uploaded.
+    pub prepare: std::time::Duration,
+    /// Camera uniforms written, render passes and copies recorded.
+    pub encode: std::time::Duration,
+    /// The command buffer submitted.
+    pub submit: std::time::Duration,
+    /// Waiting for the GPU (on a software rasterizer: the rasterizing itself) and for the
+    /// readback buffer to map.
+    pub wait: std::time::Duration,
+    /// The mapped pixels copied out into RGB and depth arrays.
+    pub copy_out: std::time::Duration,
+    /// Triangles drawn, over all cameras.
+    pub triangles: u64,
+    /// Draw calls, over all cameras.
+    pub draws: u64,
+}
+
 /// The fixed lighting: one directional light plus ambient.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lighting {

@@ -1,6 +1,7 @@
-// playtable's one shader: Lambert shading with one directional light plus ambient, an optional
-// procedural pattern (wood grain, floor checker), and linear view depth written as f32 bits to
-// an R32Uint target so depth reads back on every backend (GL cannot copy depth textures).
+// playtable's one shader (one pipeline per surface pattern): Lambert shading with one
+// directional light plus ambient, an optional procedural pattern (wood grain, floor checker),
+// and linear view depth written as f32 bits to an R32Uint target so depth reads back on every
+// backend (GL cannot copy depth textures).
 
 struct Camera {
     view_proj: mat4x4<f32>,
@@ -10,6 +11,12 @@ struct Camera {
 };
 
 @group(0) @binding(0) var<uniform> cam: Camera;
+
+// The surface pattern of everything one pipeline draws (0 plain, 1 wood, 2 checker): a
+// pipeline-creation constant rather than a per-instance value, so the plain pipeline carries
+// no pattern code at all. A software rasterizer runs every branch of a shader for all its
+// lanes, and the wood grain's sines cost as much as the rest of the shading.
+override PATTERN: u32 = 0u;
 
 struct VertexIn {
     @location(0) position: vec3<f32>,
@@ -22,7 +29,6 @@ struct VertexIn {
     @location(7) n1: vec4<f32>,
     @location(8) n2: vec4<f32>,
     @location(9) color: vec4<f32>,
-    @location(10) pattern: vec4<f32>,
 };
 
 struct VertexOut {
@@ -31,7 +37,6 @@ struct VertexOut {
     @location(1) world: vec3<f32>,
     @location(2) color: vec4<f32>,
     @location(3) view_depth: f32,
-    @location(4) @interpolate(flat) pattern: u32,
 };
 
 @vertex
@@ -45,7 +50,6 @@ fn vs(v: VertexIn) -> VertexOut {
     out.world = world.xyz;
     out.color = v.color;
     out.view_depth = -(cam.view * world).z;
-    out.pattern = u32(v.pattern.x);
     return out;
 }
 
@@ -78,7 +82,7 @@ fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> FragmentOut {
     }
     let diffuse = max(dot(n, cam.light.xyz), 0.0);
     let shade = cam.light.w + (1.0 - cam.light.w) * diffuse;
-    let base = in.color.rgb * pattern_shade(in.pattern, in.world);
+    let base = in.color.rgb * pattern_shade(PATTERN, in.world);
     var out: FragmentOut;
     out.color = vec4<f32>(clamp(base * shade, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
     out.depth = bitcast<u32>(in.view_depth);

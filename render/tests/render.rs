@@ -149,3 +149,97 @@ fn bad_cameras_are_refused() {
     let e = r.render(&[], &cams).unwrap_err().to_string();
     assert!(e.contains("camera 0: field of view"), "{e}");
 }
+
+#[test]
+fn coplanar_faces_show_the_item_drawn_first_whatever_its_pattern() {
+    // Two boxes of one mesh in the same place: the first item wins every depth tie, also when
+    // the two are drawn by different pipelines (plain, wood).
+    let wood = Material {
+        color: [0.0, 0.0, 1.0, 1.0],
+        pattern: Pattern::Wood,
+    };
+    let red = Item {
+        shape: Shape::Box([0.4, 0.4, 0.4]),
+        world_from_item: translation(2.0, 0.0, 0.0),
+        material: plain([1.0, 0.0, 0.0]),
+    };
+    let blue = Item {
+        material: wood,
+        ..red
+    };
+    let cam = [CameraSpec::look_at(
+        Lens::new(16, 16, 30.0, 0.01, 10.0),
+        [0.0, 0.0, 0.0],
+        [2.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+    )];
+    let mut r = Renderer::new().expect("an adapter");
+    let centre =
+        |f: &playtable_render::Frame| f.rgb[(8 * 16 + 8) * 3..(8 * 16 + 8) * 3 + 3].to_vec();
+    let red_first = r.render(&[red, blue], &cam).unwrap();
+    let px = centre(&red_first[0]);
+    assert!(px[0] > 100 && px[2] < 30, "red drawn first, seen {px:?}");
+    let blue_first = r.render(&[blue, red], &cam).unwrap();
+    let px = centre(&blue_first[0]);
+    assert!(px[2] > 100 && px[0] < 30, "blue drawn first, seen {px:?}");
+}
+
+#[test]
+fn views_rendered_together_equal_each_alone() {
+    use playtable_render::{Lighting, View};
+    let a = [Item {
+        shape: Shape::Cylinder {
+            radius: 0.1,
+            length: 0.3,
+        },
+        world_from_item: translation(1.5, 0.0, 0.0),
+        material: Material {
+            color: [0.8, 0.6, 0.3, 1.0],
+            pattern: Pattern::Wood,
+        },
+    }];
+    let b = [Item {
+        shape: Shape::Box([5.0, 5.0, 0.1]),
+        world_from_item: translation(0.0, 0.0, -0.5),
+        material: Material {
+            color: [1.0, 1.0, 1.0, 1.0],
+            pattern: Pattern::Checker,
+        },
+    }];
+    let lens = Lens::new(32, 24, 50.0, 0.01, 6.0);
+    let cams = [
+        CameraSpec::look_at(lens, [0.0, 0.0, 0.2], [1.5, 0.0, 0.0], [0.0, 0.0, 1.0]),
+        CameraSpec::look_at(
+            Lens::new(20, 20, 60.0, 0.01, 6.0),
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -0.5],
+            [1.0, 0.0, 0.0],
+        ),
+    ];
+    let dim = Lighting {
+        toward_light: [0.0, 0.3, 1.0],
+        ambient: 0.2,
+    };
+    let mut r = Renderer::new().expect("an adapter");
+    let alone_a = r.render(&a, &cams).unwrap();
+    r.set_lighting(dim);
+    let alone_b = r.render(&b, &cams[1..]).unwrap();
+    let together = r
+        .render_many(&[
+            View {
+                items: &a,
+                cameras: &cams,
+                lighting: Lighting::default(),
+            },
+            View {
+                items: &b,
+                cameras: &cams[1..],
+                lighting: dim,
+            },
+        ])
+        .unwrap();
+    assert_eq!(together, vec![alone_a, alone_b]);
+    let stats = r.last_stats();
+    assert_eq!(stats.draws, 3, "one draw per camera and mesh");
+    assert!(stats.triangles > 0);
+}

@@ -27,5 +27,5 @@ pub use scene::Scene;
 pub use tasks::{Check, Task, TaskError, TaskTable, Verdict};
 pub use world::{
     in_physics_step, BlockSnapshot, DeskHit, Finish, Lights, PlacedVisual, Snapshot,
-    StabilityLimits, Unstable, World, WorldBox, ROBOT_OBS_LEN,
+    StabilityLimits, StepTimings, Unstable, World, WorldBox, ROBOT_OBS_LEN,
 };

@@ -360,6 +360,7 @@ impl World {
             owners,
             steps: 0,
             engine_failure: None,
+            timings: Default::default(),
         };
         world.reset_random(0)?;
         Ok(world)

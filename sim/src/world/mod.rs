@@ -128,6 +128,8 @@ pub struct World {
     /// The physics engine's own failure (a panic inside rapier, caught), after which the
     /// world no longer steps; `check_stable` reports it.
     pub(crate) engine_failure: Option<String>,
+    /// The last control step's stage times (for `playtable bench`).
+    pub(crate) timings: step::StepTimings,
 }
 
 mod build;
@@ -142,7 +144,7 @@ pub(crate) use build::block_box;
 pub use geometry::{DeskHit, WorldBox};
 pub use reset::{RESET_JOINT_MARGIN, RESET_MAGNITUDE, RESET_PART_MARGIN};
 pub use stability::{StabilityLimits, Unstable};
-pub use step::in_physics_step;
+pub use step::{in_physics_step, StepTimings};
 
 impl World {
     /// Number of blocks.

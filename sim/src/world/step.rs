@@ -2,8 +2,22 @@
 
 use std::cell::Cell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::time::{Duration, Instant};
 
 use super::*;
+
+/// Where the last control step's wall time went ([`World::last_step_timings`]): measured, not
+/// part of the state (nothing the world computes depends on it).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepTimings {
+    /// The controller: the action turned into joint targets (IK for Cartesian actions) and
+    /// set on the motors.
+    pub controller: Duration,
+    /// The physics substeps (rapier), with the finiteness check before each.
+    pub physics: Duration,
+    /// The button and switch logic.
+    pub lights: Duration,
+}
 
 thread_local! {
     static IN_PHYSICS_STEP: Cell<bool> = const { Cell::new(false) };
@@ -27,7 +41,9 @@ impl World {
             self.steps += 1;
             return;
         }
+        let started = Instant::now();
         self.robot.apply(&mut self.phys, action);
+        let controlled = Instant::now();
         for _ in 0..self.scene.physics.substeps {
             if !self.bodies_finite() {
                 break;
@@ -45,8 +61,19 @@ impl World {
                 break;
             }
         }
+        let simulated = Instant::now();
         self.update_lights();
         self.steps += 1;
+        self.timings = StepTimings {
+            controller: controlled - started,
+            physics: simulated - controlled,
+            lights: simulated.elapsed(),
+        };
+    }
+
+    /// Where the last control step's wall time went.
+    pub fn last_step_timings(&self) -> StepTimings {
+        self.timings
     }
 
     /// Whether every body's pose and velocity, and every articulation's joint coordinates
