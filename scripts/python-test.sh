@@ -10,7 +10,7 @@ if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
 fi
 "$venv/bin/python" -m pip install -q --disable-pip-version-check \
-  "maturin>=1.7,<2" "numpy>=1.21" "gymnasium>=0.29" "pytest>=7" "websockets>=13" "msgpack>=1"
+  "maturin>=1.7,<2" "numpy>=1.21" "gymnasium>=1.1" "pytest>=7" "websockets>=13" "msgpack>=1"
 # openpi's client, for the remote-policy tests (its msgpack_numpy is what openpi servers speak).
 # Without its dependencies: it pins numpy<2 and dm-tree, which its msgpack_numpy does not use.
 "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps "openpi-client==0.1.2"

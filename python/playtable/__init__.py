@@ -29,7 +29,7 @@ import numpy as np
 from . import _playtable
 from ._playtable import World, __version__
 
-__all__ = ["Env", "World", "evaluate", "tasks", "instructions", "explain", "__version__"]
+__all__ = ["Env", "VectorEnv", "World", "evaluate", "tasks", "instructions", "explain", "__version__"]
 
 _SYMBOLIC_KEYS = {"led", "lightbulb", "slider", "drawer", "red_block", "blue_block", "pink_block", "grasped"}
 
@@ -100,6 +100,35 @@ def evaluate(
     )
 
 
+def _observation_space(world: World, render: bool) -> gym.spaces.Dict:
+    """One world's observation space: state vectors and, when rendered, every camera."""
+    spaces = gym.spaces
+    obs = {
+        "robot_obs": spaces.Box(-np.inf, np.inf, (15,), np.float32),
+        "scene_obs": spaces.Box(-np.inf, np.inf, (len(world.scene_obs()),), np.float32),
+    }
+    if render:
+        shapes = world.camera_shapes()
+        obs["rgb_obs"] = spaces.Dict({f"rgb_{n}": spaces.Box(0, 255, (h, w, 3), np.uint8) for n, (h, w) in shapes.items()})
+        obs["depth_obs"] = spaces.Dict({f"depth_{n}": spaces.Box(0.0, np.inf, (h, w), np.float32) for n, (h, w) in shapes.items()})
+    return spaces.Dict(obs)
+
+
+def _action_space() -> gym.spaces.Box:
+    """CALVIN's relative action: 3 position, 3 orientation, gripper, each in [-1, 1]."""
+    return gym.spaces.Box(-1.0, 1.0, (7,), np.float32)
+
+
+def _layout(seed: Optional[int], default: int, reset_before: bool, np_random: np.random.Generator) -> int:
+    """The random layout of a reset: the seed given, else the constructor's on the first reset,
+    else a draw from the environment's generator (seeded by the first reset)."""
+    if seed is not None:
+        return int(seed)
+    if not reset_before:
+        return default
+    return int(np_random.integers(0, 2**31 - 1))
+
+
 class Env(gym.Env):
     """CALVIN's play table as a Gymnasium environment.
 
@@ -113,6 +142,8 @@ class Env(gym.Env):
     vectors), ``state`` (a CALVIN symbolic state dict) and ``task`` (the task to reward).
     Without a state the robot starts neutral with a seeded random block layout. Each reset
     builds a fresh world, so a reset is bit-identical to a new environment's.
+    The first reset without a seed uses the constructor's ``seed`` and seeds the generator that
+    draws the layouts of later unseeded resets, so a run is reproducible from the constructor.
     Reward is 1 when the requested task (``set_task`` or ``options["task"]``) is done since the
     reset; the episode then terminates. ``info`` has ``completed`` (tasks done since the reset)
     and ``snapshot`` (contacts of blocks and robot, joints, lights).
@@ -130,17 +161,8 @@ class Env(gym.Env):
         self._task: Optional[str] = None
         if task is not None:
             self.set_task(task)
-        spaces = gym.spaces
-        obs = {
-            "robot_obs": spaces.Box(-np.inf, np.inf, (15,), np.float32),
-            "scene_obs": spaces.Box(-np.inf, np.inf, (len(self._world.scene_obs()),), np.float32),
-        }
-        if self._render:
-            shapes = self._world.camera_shapes()
-            obs["rgb_obs"] = spaces.Dict({f"rgb_{n}": spaces.Box(0, 255, (h, w, 3), np.uint8) for n, (h, w) in shapes.items()})
-            obs["depth_obs"] = spaces.Dict({f"depth_{n}": spaces.Box(0.0, np.inf, (h, w), np.float32) for n, (h, w) in shapes.items()})
-        self.observation_space = spaces.Dict(obs)
-        self.action_space = spaces.Box(-1.0, 1.0, (7,), np.float32)
+        self.observation_space = _observation_space(self._world, self._render)
+        self.action_space = _action_space()
         self._last_images: Optional[dict] = None
         self._reset_before = False
 
@@ -162,7 +184,9 @@ class Env(gym.Env):
         return {"completed": completed, "snapshot": json.loads(self._world.snapshot_json()), "task": self._task}
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
-        super().reset(seed=seed)
+        # The first reset without a seed seeds the generator with the constructor's seed, so
+        # that later unseeded resets draw reproducible layouts.
+        super().reset(seed=self._seed if seed is None and not self._reset_before else seed)
         options = dict(options or {})
         unknown = set(options) - {"robot_obs", "scene_obs", "state", "task"}
         if unknown:
@@ -181,13 +205,7 @@ class Env(gym.Env):
                 raise ValueError("reset options: give robot_obs and scene_obs together")
             self._world.reset_obs([float(x) for x in options["robot_obs"]], [float(x) for x in options["scene_obs"]])
         else:
-            if seed is not None:
-                layout = int(seed)
-            elif not self._reset_before:
-                layout = self._seed
-            else:
-                layout = int(self.np_random.integers(0, 2**31 - 1))
-            self._world.reset_random(layout)
+            self._world.reset_random(_layout(seed, self._seed, self._reset_before, self.np_random))
         self._reset_before = True
         return self._obs(), self._info([])
 
@@ -207,3 +225,6 @@ class Env(gym.Env):
             self._last_images = self._world.images()
         rgb = self._last_images.get("rgb_obs", {})
         return rgb.get("rgb_static")
+
+
+from .vector import VectorEnv  # noqa: E402  (built on Env's spaces and layout rule above)

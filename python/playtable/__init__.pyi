@@ -1,4 +1,4 @@
-from typing import Any, Optional, Union
+from typing import Any, Optional, Sequence, Union
 
 import gymnasium as gym
 import numpy as np
@@ -20,6 +20,26 @@ def evaluate(
     max_recordings: int = 10,
     policy_name: Optional[str] = None,
 ) -> dict[str, Any]: ...
+
+class VectorEnv(gym.vector.VectorEnv):
+    def __init__(
+        self,
+        num_envs: int,
+        scene: str = "D",
+        seed: int = 0,
+        render: bool = True,
+        task: Union[None, str, Sequence[Optional[str]]] = None,
+        max_episode_steps: int = 360,
+        autoreset_mode: Union[str, gym.vector.AutoresetMode] = ...,
+        threads: int = 1,
+        render_mode: Optional[str] = None,
+    ) -> None: ...
+    def set_task(self, task: Union[None, str, Sequence[Optional[str]]]) -> None: ...
+    def reset(
+        self, *, seed: Union[None, int, Sequence[Optional[int]]] = None, options: Optional[dict[str, Any]] = None
+    ) -> tuple[dict[str, Any], dict[str, Any]]: ...
+    def step(self, actions: np.ndarray) -> tuple[dict[str, Any], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]: ...
+    def render(self) -> Optional[np.ndarray]: ...
 
 class Env(gym.Env):
     def __init__(self, scene: str = "D", seed: int = 0, render: bool = True, task: Optional[str] = None, render_mode: Optional[str] = None) -> None: ...

@@ -14,6 +14,8 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyType};
 
+mod vector;
+
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
@@ -559,6 +561,7 @@ fn _playtable(m: &Bound<'_, PyModule>) -> PyResult<()> {
         }
     }
     m.add_class::<World>()?;
+    m.add_class::<vector::VecWorld>()?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(tasks, m)?)?;
     m.add_function(wrap_pyfunction!(instructions, m)?)?;

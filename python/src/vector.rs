@@ -1,0 +1,248 @@
+//! `VecWorld`: N worlds of one scene stepped with one call and rendered in one submission,
+//! their observations as batched arrays; `playtable.VectorEnv` (Python) is built on it.
+
+use numpy::ndarray::{Array2, Array3, Array4};
+use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
+use playtable::env::render_worlds;
+use playtable::render::Renderer;
+use playtable::sim::chains::SymState;
+use playtable::sim::{Action, Scene, Snapshot, TaskTable, Verdict, World};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::{runtime_error, value_error};
+
+/// N worlds of one scene with one renderer for all their cameras.
+#[pyclass(unsendable, module = "playtable._playtable")]
+pub struct VecWorld {
+    scene: Scene,
+    worlds: Vec<World>,
+    /// The state at each world's last reset (its tasks are judged from there).
+    starts: Vec<Option<Snapshot>>,
+    renderer: Option<Renderer>,
+    threads: usize,
+    table: &'static TaskTable,
+}
+
+impl VecWorld {
+    fn index(&self, i: usize) -> PyResult<usize> {
+        if i < self.worlds.len() {
+            Ok(i)
+        } else {
+            Err(value_error(format!(
+                "world {i} of a vector of {} worlds",
+                self.worlds.len()
+            )))
+        }
+    }
+
+    /// A fresh world in slot `i` (a reset is then bit-identical to a new world's), reset by
+    /// `reset`.
+    fn fresh(&mut self, i: usize, reset: impl FnOnce(&mut World) -> PyResult<()>) -> PyResult<()> {
+        let i = self.index(i)?;
+        let mut world = World::new(&self.scene).map_err(runtime_error)?;
+        reset(&mut world)?;
+        self.starts[i] = Some(world.snapshot());
+        self.worlds[i] = world;
+        Ok(())
+    }
+}
+
+#[pymethods]
+impl VecWorld {
+    #[new]
+    #[pyo3(signature = (num_envs, scene = "D", render = true, threads = 1))]
+    fn new(num_envs: usize, scene: &str, render: bool, threads: usize) -> PyResult<VecWorld> {
+        if num_envs == 0 {
+            return Err(value_error("num_envs: expected at least 1 world"));
+        }
+        if threads == 0 {
+            return Err(value_error("threads: expected at least 1"));
+        }
+        let scene = Scene::load(scene).map_err(value_error)?;
+        let worlds = (0..num_envs)
+            .map(|_| World::new(&scene))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(runtime_error)?;
+        let renderer = if render {
+            Some(Renderer::new().map_err(runtime_error)?)
+        } else {
+            None
+        };
+        Ok(VecWorld {
+            scene,
+            starts: vec![None; num_envs],
+            worlds,
+            renderer,
+            threads,
+            table: TaskTable::bundled(),
+        })
+    }
+
+    /// Number of worlds.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.worlds.len()
+    }
+
+    /// Rebuilds world `i` and resets it to the neutral robot and a seeded random layout.
+    fn reset_random(&mut self, i: usize, seed: u64) -> PyResult<()> {
+        self.fresh(i, |w| w.reset_random(seed).map_err(runtime_error))
+    }
+
+    /// Rebuilds world `i` and resets it from CALVIN's robot_obs and scene_obs.
+    fn reset_obs(&mut self, i: usize, robot_obs: Vec<f32>, scene_obs: Vec<f32>) -> PyResult<()> {
+        self.fresh(i, |w| {
+            w.reset_from_obs(&robot_obs, &scene_obs)
+                .map_err(value_error)
+        })
+    }
+
+    /// Rebuilds world `i` and resets it to a CALVIN symbolic state given as JSON.
+    fn reset_state(&mut self, i: usize, state_json: &str) -> PyResult<()> {
+        let state: SymState = serde_json::from_str(state_json)
+            .map_err(|e| value_error(format!("symbolic state: {e}")))?;
+        self.fresh(i, |w| {
+            let (r, s) = playtable::sim::chains::reset_vectors(w, &state).map_err(value_error)?;
+            w.reset_from_obs(&r, &s).map_err(value_error)
+        })
+    }
+
+    /// Steps every world whose `mask` entry is true (all when no mask) by its row of
+    /// `actions` (N x len, actions of the form `kind`), on `threads` threads: the worlds are
+    /// independent, so the result does not depend on the number of threads.
+    #[pyo3(signature = (kind, actions, mask = None))]
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        kind: &str,
+        actions: PyReadonlyArray2<'_, f64>,
+        mask: Option<Vec<bool>>,
+    ) -> PyResult<()> {
+        let n = self.worlds.len();
+        let a = actions.as_array();
+        if a.nrows() != n {
+            return Err(value_error(format!(
+                "actions: expected {n} rows (one per world), got {}",
+                a.nrows()
+            )));
+        }
+        if mask.as_ref().is_some_and(|m| m.len() != n) {
+            return Err(value_error(format!(
+                "mask: expected {n} entries (one per world)"
+            )));
+        }
+        let parsed = (0..n)
+            .map(|i| {
+                let row: Vec<f64> = a.row(i).to_vec();
+                Action::from_parts(kind, &row).map_err(|e| value_error(format!("world {i}: {e}")))
+            })
+            .collect::<PyResult<Vec<Action>>>()?;
+        let mut work: Vec<(&mut World, Action)> = self
+            .worlds
+            .iter_mut()
+            .zip(parsed)
+            .enumerate()
+            .filter(|(i, _)| mask.as_ref().is_none_or(|m| m[*i]))
+            .map(|(_, w)| w)
+            .collect();
+        let per_thread = work.len().div_ceil(self.threads).max(1);
+        py.allow_threads(|| {
+            std::thread::scope(|s| {
+                for chunk in work.chunks_mut(per_thread) {
+                    s.spawn(move || {
+                        for (world, action) in chunk.iter_mut() {
+                            world.step(action);
+                        }
+                    });
+                }
+            })
+        });
+        Ok(())
+    }
+
+    /// Robot state vectors, N x 15 (float32).
+    fn robot_obs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+        stack(self.worlds.iter().map(|w| w.robot_obs().to_vec())).into_pyarray(py)
+    }
+
+    /// Scene state vectors, N x 24 (float32).
+    fn scene_obs<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f32>> {
+        stack(self.worlds.iter().map(|w| w.scene_obs())).into_pyarray(py)
+    }
+
+    /// Every world's cameras in one submission: `{"rgb_obs": {"rgb_NAME": N x H x W x 3
+    /// uint8}, "depth_obs": {"depth_NAME": N x H x W float32}}`; empty without a renderer.
+    fn images<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let out = PyDict::new(py);
+        let Some(renderer) = self.renderer.as_mut() else {
+            return Ok(out);
+        };
+        let refs: Vec<&World> = self.worlds.iter().collect();
+        let images = render_worlds(renderer, &refs).map_err(runtime_error)?;
+        let rgb = PyDict::new(py);
+        let depth = PyDict::new(py);
+        let n = images.len();
+        for (c, first) in images[0].iter().enumerate() {
+            let (w, h) = (first.frame.width as usize, first.frame.height as usize);
+            let mut colours = Vec::with_capacity(n * h * w * 3);
+            let mut depths = Vec::with_capacity(n * h * w);
+            for world in &images {
+                colours.extend_from_slice(&world[c].frame.rgb);
+                depths.extend_from_slice(&world[c].frame.depth);
+            }
+            let colours = Array4::from_shape_vec((n, h, w, 3), colours).map_err(runtime_error)?;
+            let depths = Array3::from_shape_vec((n, h, w), depths).map_err(runtime_error)?;
+            rgb.set_item(format!("rgb_{}", first.name), colours.into_pyarray(py))?;
+            depth.set_item(format!("depth_{}", first.name), depths.into_pyarray(py))?;
+        }
+        out.set_item("rgb_obs", rgb)?;
+        out.set_item("depth_obs", depth)?;
+        Ok(out)
+    }
+
+    /// Judges every world from one snapshot each: whether its task (`None`: no task) is
+    /// done since its last reset, and every task it completed since then.
+    fn judge(&self, tasks: Vec<Option<String>>) -> PyResult<(Vec<bool>, Vec<Vec<String>>)> {
+        if tasks.len() != self.worlds.len() {
+            return Err(value_error(format!(
+                "tasks: expected {} entries (one per world)",
+                self.worlds.len()
+            )));
+        }
+        let mut done = Vec::with_capacity(tasks.len());
+        let mut completed = Vec::with_capacity(tasks.len());
+        for ((world, start), task) in self.worlds.iter().zip(&self.starts).zip(&tasks) {
+            if let Some(name) = task {
+                if self.table.get(name).is_none() {
+                    return Err(value_error(format!("unknown task `{name}`")));
+                }
+            }
+            let Some(start) = start else {
+                done.push(false);
+                completed.push(Vec::new());
+                continue;
+            };
+            let now = world.snapshot();
+            let names: Vec<String> = self
+                .table
+                .tasks
+                .iter()
+                .filter(|t| matches!(t.check.evaluate(start, &now), Ok(Verdict::Done)))
+                .map(|t| t.name.clone())
+                .collect();
+            done.push(task.as_ref().is_some_and(|t| names.contains(t)));
+            completed.push(names);
+        }
+        Ok((done, completed))
+    }
+}
+
+/// Rows of equal length as an N x len array.
+fn stack(rows: impl Iterator<Item = Vec<f32>>) -> Array2<f32> {
+    let rows: Vec<Vec<f32>> = rows.collect();
+    let len = rows.first().map_or(0, Vec::len);
+    let flat: Vec<f32> = rows.into_iter().flatten().collect();
+    Array2::from_shape_vec((flat.len() / len.max(1), len), flat)
+        .expect("every world of one scene has vectors of one length")
+}
