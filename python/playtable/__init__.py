@@ -29,7 +29,7 @@ import numpy as np
 from . import _playtable
 from ._playtable import World, __version__
 
-__all__ = ["Env", "VectorEnv", "World", "evaluate", "tasks", "instructions", "explain", "__version__"]
+__all__ = ["Env", "VectorEnv", "World", "evaluate", "merge", "tasks", "instructions", "explain", "__version__"]
 
 _SYMBOLIC_KEYS = {"led", "lightbulb", "slider", "drawer", "red_block", "blue_block", "pink_block", "grasped"}
 
@@ -70,6 +70,7 @@ def evaluate(
     out: Optional[str] = None,
     max_recordings: int = 10,
     policy_name: Optional[str] = None,
+    shard: Optional[tuple] = None,
 ) -> dict:
     """Runs CALVIN's long-horizon protocol with ``policy`` and returns the ``results.json`` dict.
 
@@ -85,6 +86,8 @@ def evaluate(
     recordings (``record``: "none", "failures", "all"); an interrupted run (Ctrl-C) keeps its
     finished chains there and the same call resumes. An exception in the policy is raised as
     ``RuntimeError`` naming the chain, subtask and step, with the original as its cause.
+    ``shard=(I, N)`` runs only the chains whose index ``% N == I`` (``--shard I/N``); ``merge``
+    combines the shards' ``out`` folders into the unsharded run.
     """
     return _playtable.evaluate(
         policy,
@@ -97,7 +100,16 @@ def evaluate(
         out=None if out is None else str(out),
         max_recordings=max_recordings,
         policy_name=policy_name,
+        shard=None if shard is None else (int(shard[0]), int(shard[1])),
     )
+
+
+def merge(dirs: list, out: str) -> dict:
+    """Combines the ``out`` folders of ``evaluate(..., shard=(I, N))`` runs into ``out``
+    (``chains.jsonl`` byte-identical to the unsharded run's, ``results.json``) and returns the
+    merged ``results.json`` dict, as ``playtable eval merge`` does. Refuses shards of different
+    runs and incomplete sets (``ValueError``)."""
+    return _playtable.merge([str(d) for d in dirs], str(out))
 
 
 def _observation_space(world: World, render: bool) -> gym.spaces.Dict:

@@ -19,7 +19,9 @@ def evaluate(
     out: Optional[str] = None,
     max_recordings: int = 10,
     policy_name: Optional[str] = None,
+    shard: Optional[tuple[int, int]] = None,
 ) -> dict[str, Any]: ...
+def merge(dirs: Sequence[str], out: str) -> dict[str, Any]: ...
 
 class VectorEnv(gym.vector.VectorEnv):
     def __init__(

@@ -339,7 +339,7 @@ fn make_policy(obj: &Bound<'_, PyAny>, shared: &Arc<Shared>) -> PyResult<PyPolic
 /// Runs CALVIN's long-horizon protocol with a Python policy, in this process; returns what
 /// `results.json` holds. See `playtable.evaluate` for the arguments.
 #[pyfunction]
-#[pyo3(signature = (policy, scene = "D", chains = 1000, seed = 0, sequences = None, jobs = 1, record = "failures", out = None, max_recordings = 10, policy_name = None))]
+#[pyo3(signature = (policy, scene = "D", chains = 1000, seed = 0, sequences = None, jobs = 1, record = "failures", out = None, max_recordings = 10, policy_name = None, shard = None))]
 #[allow(clippy::too_many_arguments)]
 fn evaluate<'py>(
     py: Python<'py>,
@@ -353,8 +353,16 @@ fn evaluate<'py>(
     out: Option<PathBuf>,
     max_recordings: usize,
     policy_name: Option<String>,
+    shard: Option<(usize, usize)>,
 ) -> PyResult<Bound<'py, PyAny>> {
     use playtable::eval::{Evaluator, RecordMode};
+    if let Some((i, n)) = shard {
+        if n == 0 || i >= n {
+            return Err(value_error(format!(
+                "shard=({i}, {n}): expected (I, N) with 0 <= I < N"
+            )));
+        }
+    }
     let record = match record {
         "none" => RecordMode::None,
         "failures" => RecordMode::Failures,
@@ -423,6 +431,7 @@ fn evaluate<'py>(
     evaluator = evaluator
         .seed(seed)
         .jobs(jobs.max(1))
+        .shard(shard)
         .record(if temp { RecordMode::None } else { record }, max_recordings)
         .out(&out)
         .observer(&*shared);
@@ -501,6 +510,17 @@ fn evaluate<'py>(
 }
 
 /// The task table: a list of dicts with name, category, instruction, variants.
+/// Combines the outputs of `shard=(I, N)` runs into one in `out` (chains.jsonl, results.json)
+/// and returns its results.json, as `playtable eval merge` does.
+#[pyfunction]
+fn merge<'py>(py: Python<'py>, dirs: Vec<PathBuf>, out: PathBuf) -> PyResult<Bound<'py, PyAny>> {
+    let merged = py
+        .allow_threads(|| playtable::eval::merge(&dirs, &out))
+        .map_err(|e| value_error(format!("{e:#}")))?;
+    let report = serde_json::to_value(&merged.report).map_err(runtime_error)?;
+    from_json(py, &report)
+}
+
 #[pyfunction]
 fn tasks(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
     let v = serde_json::to_value(&TaskTable::bundled().tasks).map_err(runtime_error)?;
@@ -563,6 +583,7 @@ fn _playtable(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<World>()?;
     m.add_class::<vector::VecWorld>()?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(merge, m)?)?;
     m.add_function(wrap_pyfunction!(tasks, m)?)?;
     m.add_function(wrap_pyfunction!(instructions, m)?)?;
     m.add_function(wrap_pyfunction!(explain, m)?)?;

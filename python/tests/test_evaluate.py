@@ -110,3 +110,21 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_chains(tmp_path):
     assert len(done) >= 2, "900 steps cover two 360-step chains"
     assert all(json.loads(l)["completed"] == 0 for l in done)
     assert not (out / "results.json").exists()
+
+
+def test_shards_merged_are_the_unsharded_run(tmp_path):
+    # What examples/ray_eval.py does on a cluster (scripts/ray-test.sh runs it on Ray), here in
+    # one process: three shards, merged, equal the run without shards byte for byte.
+    whole = playtable.evaluate("scripted", chains=6, record="none", out=str(tmp_path / "whole"))
+    dirs = []
+    for i in range(3):
+        part = playtable.evaluate("scripted", chains=6, record="none", out=str(tmp_path / f"shard-{i}"), shard=(i, 3))
+        assert part["shard"] is not None and part["chains"] == 2
+        dirs.append(tmp_path / f"shard-{i}")
+    merged = playtable.merge(dirs, str(tmp_path / "all"))
+    assert merged["avg_len"] == whole["avg_len"] and merged["per_task"] == whole["per_task"]
+    assert (tmp_path / "all" / "chains.jsonl").read_bytes() == (tmp_path / "whole" / "chains.jsonl").read_bytes()
+    with pytest.raises(ValueError, match="not finished|incomplete|missing|shard"):
+        playtable.merge(dirs[:2], str(tmp_path / "partial"))
+    with pytest.raises(ValueError, match=r"shard=\(3, 3\): expected"):
+        playtable.evaluate("scripted", chains=6, shard=(3, 3))
