@@ -496,3 +496,26 @@ fn chains_prints_each_chains_start_state() {
     let bad = playtable(&["chains", "--sequences", "/nonexistent/seq.json"]);
     assert!(!bad.status.success() && stderr(&bad).contains("/nonexistent/seq.json"));
 }
+
+#[test]
+fn bench_prints_a_table_per_stage_and_per_number_of_worlds() {
+    let o = playtable(&["bench", "--steps", "3", "--render", "--worlds", "1,2"]);
+    let out = ok(&o);
+    for row in [
+        "| physics substeps (rapier) |",
+        "| task check (snapshot + open_drawer) |",
+        "| render: rasterize + map (wait) |",
+        "| **step + both cameras** |",
+        "K = 2 world(s) per submission",
+        "| worlds per submission | ms per world-step |",
+    ] {
+        assert!(out.contains(row), "no `{row}` in:\n{out}");
+    }
+    // Two worlds draw twice what one does: per submission 2 x 47 056 pixels.
+    assert!(out.contains("per submission 94112 pixels"), "{out}");
+    let e = common::fails_with(
+        &playtable(&["bench", "--steps", "2", "--render", "--worlds", "0"]),
+        "at least 1",
+    );
+    assert!(e.contains("--worlds"), "{e}");
+}
