@@ -331,18 +331,43 @@ impl Planner<'_> {
         self.go(Vector::new(b.x, b.y, b.z + 0.08), r, CLOSE, 30);
     }
 
-    /// Grip the switch's knob and slide it along its travel, up (`on`) or down.
+    /// Slide the switch with the closed fingers, as a person would: up (`on`) by pushing the
+    /// bar's front face from below, along its travel; down by pressing its back face from
+    /// above. No grip: the bar has no knob to hold.
     pub fn flip_switch(&mut self, on: bool) {
-        let k = self.frame("switch_knob");
-        let r = down(std::f32::consts::FRAC_PI_2, 0.6);
-        let grip = Vector::new(k.x, k.y, k.z + 0.01);
-        self.approach(grip + Vector::new(0.0, -0.035, 0.08), r, OPEN);
-        self.go(grip, r, OPEN, 3);
-        self.set_gripper(CLOSE, 6);
-        let along = Vector::new(0.0, 0.5, 0.866) * if on { 0.075 } else { -0.075 };
-        self.go(grip + along, r, CLOSE, 4);
-        self.set_gripper(OPEN, 4);
-        self.go(grip + along + Vector::new(0.0, -0.06, 0.06), r, OPEN, 30);
+        let h = self.frame("switch_handle");
+        let r = down(std::f32::consts::FRAC_PI_2, 0.0);
+        let slope = Vector::new(0.0, 0.5, 0.866);
+        let normal = Vector::new(0.0, -0.866, 0.5);
+        let [_, _, _, srange] = self.world.part_ranges();
+        let q = self.world.scene_obs()[3];
+        if on {
+            // The fingertips 3.7 cm down the slope from the face and 1.5 cm nearer the
+            // housing than the bar's middle: the fingers touch the face 4 cm above their
+            // tips (CALVIN's fixture `switch` pushes from there and turns the bulb on).
+            let start = h - slope * 0.037 - normal * 0.0145;
+            self.approach(start + Vector::new(0.0, -0.035, 0.04), r, CLOSE);
+            self.go(start + Vector::new(0.0, -0.035, 0.0), r, CLOSE, 0);
+            self.go(start, r, CLOSE, 0);
+            let push = srange[1] - q + 0.03;
+            self.go(start + slope * push, r, CLOSE, 3);
+            let end = start + slope * (push - 0.02);
+            self.go(end, r, CLOSE, 0);
+            self.go(end + Vector::new(0.0, -0.06, 0.06), r, CLOSE, 30);
+        } else {
+            // The fingertips on the bar's back face (3.2 cm up the slope from the front),
+            // pressed down along the travel to just past its lower end.
+            // The hand leans forward (0.6 rad): upright, the wrist over the switch's top end is
+            // out of the arm's reach (measured: the hand stalled 12 cm short in x).
+            let r = down(std::f32::consts::FRAC_PI_2, 0.6);
+            let back = h + slope * 0.032;
+            let start = back + slope * 0.01;
+            self.approach(start + Vector::new(0.0, -0.04, 0.05), r, CLOSE);
+            self.go(start, r, CLOSE, 0);
+            let push = q - srange[0] + 0.02;
+            self.go(back - slope * push, r, CLOSE, 3);
+            self.go(back - slope * push + Vector::new(0.0, -0.04, 0.08), r, CLOSE, 30);
+        }
     }
 
     /// The commanded wrist yaw.
