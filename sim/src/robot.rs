@@ -34,6 +34,8 @@ pub struct Robot {
     /// The finger position (m, each finger) the gripper's servo is driving toward, and the
     /// force it may use.
     finger_target: (f32, f32),
+    /// The finger position at the last physics step and the move the servo asked for then.
+    finger_last: (f32, f32),
     /// The rest pose the IK's null space pulls toward (the scene's neutral joints).
     rest: [f32; 7],
     ik_scratch: DVector,
@@ -139,6 +141,7 @@ impl Robot {
             gripper_action: 1.0,
             arm_target: rest,
             finger_target: (0.0, 0.0),
+            finger_last: (0.0, 0.0),
             rest,
             ik_scratch: DVector::zeros(ndofs),
         };
@@ -193,6 +196,7 @@ impl Robot {
         joints::set_positions(world, &targets);
         self.set_arm_targets(arm);
         self.apply_gripper(gripper_action);
+        self.finger_last = (width / 2.0, 0.0);
         let tcp = self.tcp(world);
         self.target_position = tcp.position;
         self.target_euler = euler_from_quat(tcp.rotation);
@@ -344,7 +348,7 @@ impl Robot {
     /// and the gripper approach their targets over several control steps as CALVIN's do
     /// (fixture `step_x`: 9.8, 15.1, 17.5 mm per step under a constant action; `gripper`:
     /// 34.4, 14.8, 6.4 mm closing) instead of in one.
-    pub fn servo(&self, world: &mut PhysicsWorld, dt: f32) {
+    pub fn servo(&mut self, world: &mut PhysicsWorld, dt: f32) {
         let c = &self.control;
         let arm_cap = c.arm_max_velocity;
         for (h, target) in self.arm.iter().zip(self.arm_target) {
@@ -360,13 +364,34 @@ impl Robot {
         // jittered by 2.7 mm while carrying and the block slid in the grip.
         let (target, force) = self.finger_target;
         let position = joints::position(&world.multibody_joints, self.fingers[0]);
-        let reach = c.finger_max_velocity * dt;
-        let setpoint = position + (c.servo_gain * (target - position)).clamp(-reach, reach);
+        let error = target - position;
+        // Blocked: the fingers moved less than half of what the last step asked (free fingers
+        // keep up; fingers on a block stand still). Blocked fingers are driven at the target
+        // itself, so the spring squeezes as hard as it can, up to the force limit, as
+        // pybullet's servo does on a gripped block. A lead of `gain · error` there squeezed
+        // ten times less (rapier's spring is soft against the fingers' small mass) and
+        // carried blocks slid down and out of the grip.
+        let (last_position, last_lead) = self.finger_last;
+        let moved = (position - last_position) * last_lead.signum();
+        // (Closing only: opening fingers are slow because their force is small, 2 N.)
+        let blocked = self.gripper_action < 0.0
+            && last_lead.abs() > 1e-6
+            && last_lead.signum() == error.signum()
+            && moved < 0.5 * last_lead.abs();
+        let lead = if blocked {
+            error
+        } else {
+            (c.servo_gain * error).clamp(-c.finger_max_velocity * dt, c.finger_max_velocity * dt)
+        };
+        self.finger_last = (position, lead);
+        let setpoint = position + lead;
         let (data, axis) = joints::data_mut(&mut world.multibody_joints, self.fingers[0]);
         // Force-based, so the squeeze force is the motor force limit whatever the finger mass.
         // The one motor drives both coupled fingers, so it gets twice the per-finger force.
         // Stiff enough that the force limit, not the spring, sets the squeeze: a softer spring
-        // (2e4) let a 1 kg block work the fingers apart and slip out (measured).
+        // (2e4) let a 1 kg block work the fingers apart and slip out (measured). A hard
+        // constraint (1e8) with the servo's speed as its velocity target closed 1.8x faster
+        // than CALVIN's (rapier applies the bias on each of its solver substeps).
         data.set_motor_position(axis, setpoint, 2.0e5, 200.0);
         data.set_motor_max_force(axis, 2.0 * force);
     }
