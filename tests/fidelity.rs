@@ -46,7 +46,11 @@ fn calvin(stream: &str) -> Vec<(i64, Vec<f32>, Vec<f32>)> {
                     .map(|x| x.as_f64().unwrap() as f32)
                     .collect()
             };
-            (v["step"].as_i64().unwrap(), nums("robot_obs"), nums("scene_obs"))
+            (
+                v["step"].as_i64().unwrap(),
+                nums("robot_obs"),
+                nums("scene_obs"),
+            )
         })
         .collect()
 }
@@ -100,7 +104,11 @@ fn replay(stream: &str, part: Option<usize>) -> Worst {
 fn free_space(stream: &str) {
     let w = replay(stream, None);
     assert!(w.tcp_mm <= TCP_MM, "{stream}: TCP {:.2} mm", w.tcp_mm);
-    assert!(w.gripper_mm <= GRIP_MM, "{stream}: gripper {:.2} mm", w.gripper_mm);
+    assert!(
+        w.gripper_mm <= GRIP_MM,
+        "{stream}: gripper {:.2} mm",
+        w.gripper_mm
+    );
     assert!(
         w.joint_rad_per_step <= JOINT_CAP,
         "{stream}: a joint moved {:.4} rad in a step",
@@ -110,7 +118,11 @@ fn free_space(stream: &str) {
 
 fn contact(stream: &str, part: usize) -> Worst {
     let w = replay(stream, Some(part));
-    assert!(w.gripper_mm <= GRIP_MM, "{stream}: gripper {:.2} mm", w.gripper_mm);
+    assert!(
+        w.gripper_mm <= GRIP_MM,
+        "{stream}: gripper {:.2} mm",
+        w.gripper_mm
+    );
     assert!(
         w.joint_rad_per_step <= JOINT_CAP,
         "{stream}: a joint moved {:.4} rad in a step",

@@ -302,7 +302,15 @@ impl Planner<'_> {
         let pulled = hook - Vector::new(0.0, side * travel, 0.0);
         let retreat = Vector::new(0.0, 0.0, self.tuning.lift_height);
         let decel = self.tuning.drawer_decel;
-        self.drive_part(1, delta, pulled, r, retreat, carrying.then_some(decel), slow);
+        self.drive_part(
+            1,
+            delta,
+            pulled,
+            r,
+            retreat,
+            carrying.then_some(decel),
+            slow,
+        );
     }
 
     /// The drawer handle's bar (the drawer box holding the handle frame `h`) and the y where
@@ -432,7 +440,12 @@ impl Planner<'_> {
             self.go(start, r, CLOSE, 0);
             let push = q - srange[0] + 0.02;
             self.go(back - slope * push, r, CLOSE, 3);
-            self.go(back - slope * push + Vector::new(0.0, -0.04, 0.08), r, CLOSE, 30);
+            self.go(
+                back - slope * push + Vector::new(0.0, -0.04, 0.08),
+                r,
+                CLOSE,
+                30,
+            );
         }
     }
 

@@ -70,7 +70,8 @@ impl World {
             body.set_angvel(Vector::ZERO, true);
         }
         // The motors still hold the last step's servo speeds: set them for the new targets.
-        self.robot.servo(&mut self.phys, self.scene.physics.timestep);
+        self.robot
+            .servo(&mut self.phys, self.scene.physics.timestep);
         self.phys.step();
         Ok(())
     }
