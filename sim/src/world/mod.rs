@@ -167,7 +167,7 @@ impl World {
         self.lights
     }
 
-    /// World pose of a desk link or named frame (`drawer_handle`, `door_handle`, `switch_handle`,
+    /// World pose of a desk link or named frame (`drawer_handle`, `door_handle`, `switch_knob`,
     /// `button_top`, `drawer_inside`, ...).
     pub fn desk_link_pose(&self, link: &str) -> Result<Pose> {
         let (body, body_from_link) = self.desk.urdf.frame(link)?;
