@@ -30,14 +30,28 @@
     <collision><origin xyz="0 0.17 0.619" rpy="0 0 0"/><geometry><box size="0.88 0.02 0.018"/></geometry></collision>
     <visual><origin xyz="0 0.17 0.638" rpy="0 0 0"/><geometry><box size="0.88 0.02 0.02"/></geometry><material name="wood"/></visual>
     <collision><origin xyz="0 0.17 0.638" rpy="0 0 0"/><geometry><box size="0.88 0.02 0.02"/></geometry></collision>
-    <visual><origin xyz="-0.43 0.09 0.525" rpy="0 0 0"/><geometry><box size="0.02 0.14 0.17"/></geometry><material name="wood"/></visual>
-    <collision><origin xyz="-0.43 0.09 0.525" rpy="0 0 0"/><geometry><box size="0.02 0.14 0.17"/></geometry></collision>
-    <visual><origin xyz="0.43 0.09 0.525" rpy="0 0 0"/><geometry><box size="0.02 0.14 0.17"/></geometry><material name="wood"/></visual>
-    <collision><origin xyz="0.43 0.09 0.525" rpy="0 0 0"/><geometry><box size="0.02 0.14 0.17"/></geometry></collision>
+    <visual><origin xyz="-0.402 0.0915862 0.523991" rpy="1.0472 0 0"/><geometry><box size="0.076 0.217063 0.04"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="-0.402 0.0915862 0.523991" rpy="1.0472 0 0"/><geometry><box size="0.076 0.217063 0.04"/></geometry></collision>
+    <visual><origin xyz="-0.402 0.09 0.43" rpy="0 0 0"/><geometry><box size="0.076 0.14 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="-0.402 0.09 0.43" rpy="0 0 0"/><geometry><box size="0.076 0.14 0.02"/></geometry></collision>
+    <visual><origin xyz="-0.402 0.11 0.464641" rpy="0 0 0"/><geometry><box size="0.076 0.1 0.089282"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="-0.402 0.11 0.464641" rpy="0 0 0"/><geometry><box size="0.076 0.1 0.089282"/></geometry></collision>
+    <visual><origin xyz="-0.402 0.13 0.499282" rpy="0 0 0"/><geometry><box size="0.076 0.06 0.158564"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="-0.402 0.13 0.499282" rpy="0 0 0"/><geometry><box size="0.076 0.06 0.158564"/></geometry></collision>
+    <visual><origin xyz="-0.402 0.14425 0.524" rpy="0 0 0"/><geometry><box size="0.076 0.0315 0.208"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="-0.402 0.14425 0.524" rpy="0 0 0"/><geometry><box size="0.076 0.0315 0.208"/></geometry></collision>
+    <visual><origin xyz="0.302 0.0915862 0.523991" rpy="1.0472 0 0"/><geometry><box size="0.276 0.217063 0.04"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.302 0.0915862 0.523991" rpy="1.0472 0 0"/><geometry><box size="0.276 0.217063 0.04"/></geometry></collision>
+    <visual><origin xyz="0.302 0.09 0.43" rpy="0 0 0"/><geometry><box size="0.276 0.14 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.302 0.09 0.43" rpy="0 0 0"/><geometry><box size="0.276 0.14 0.02"/></geometry></collision>
+    <visual><origin xyz="0.302 0.11 0.464641" rpy="0 0 0"/><geometry><box size="0.276 0.1 0.089282"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.302 0.11 0.464641" rpy="0 0 0"/><geometry><box size="0.276 0.1 0.089282"/></geometry></collision>
+    <visual><origin xyz="0.302 0.13 0.499282" rpy="0 0 0"/><geometry><box size="0.276 0.06 0.158564"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.302 0.13 0.499282" rpy="0 0 0"/><geometry><box size="0.276 0.06 0.158564"/></geometry></collision>
+    <visual><origin xyz="0.302 0.14425 0.524" rpy="0 0 0"/><geometry><box size="0.276 0.0315 0.208"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.302 0.14425 0.524" rpy="0 0 0"/><geometry><box size="0.276 0.0315 0.208"/></geometry></collision>
     <visual><origin xyz="-0.12 -0.12 0.45" rpy="0 0 0"/><geometry><box size="0.08 0.08 0.02"/></geometry><material name="wood"/></visual>
     <collision><origin xyz="-0.12 -0.12 0.45" rpy="0 0 0"/><geometry><box size="0.08 0.08 0.02"/></geometry></collision>
-    <visual><origin xyz="0.3 0.0823 0.552" rpy="1.0472 0 0"/><geometry><box size="0.12 0.12 0.02"/></geometry><material name="wood"/></visual>
-    <collision><origin xyz="0.3 0.0823 0.552" rpy="1.0472 0 0"/><geometry><box size="0.12 0.12 0.02"/></geometry></collision>
   </link>
   <link name="button_link">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.1538"/><inertia ixx="0.0006152" ixy="0" ixz="0" iyy="0.0006152" iyz="0" izz="0.0006152"/></inertial>
@@ -58,35 +72,41 @@
   </joint>
   <link name="switch_link">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.2388"/><inertia ixx="0.0009552" ixy="0" ixz="0" iyy="0.0009552" iyz="0" izz="0.0009552"/></inertial>
-    <visual><origin xyz="0 0 0.0125" rpy="1.0472 0 0"/><geometry><box size="0.12 0.03 0.025"/></geometry><material name="gray"/></visual>
-    <collision><origin xyz="0 0 0.0125" rpy="1.0472 0 0"/><geometry><box size="0.12 0.03 0.025"/></geometry></collision>
-    <visual><origin xyz="-0.045 -0.02 0.045" rpy="0 0 0"/><geometry><box size="0.03 0.03 0.05"/></geometry><material name="gray"/></visual>
-    <collision><origin xyz="-0.045 -0.02 0.045" rpy="0 0 0"/><geometry><box size="0.03 0.03 0.05"/></geometry></collision>
+    <visual><origin xyz="0 -0.0417413 0.0332839" rpy="1.0472 0 0"/><geometry><box size="0.12 0.032 0.023"/></geometry><material name="gray"/></visual>
+    <collision><origin xyz="0 -0.0417413 0.0332839" rpy="1.0472 0 0"/><geometry><box size="0.12 0.032 0.023"/></geometry></collision>
+    <visual><origin xyz="-0.05 -0.0156217 0.0182037" rpy="1.0472 0 0"/><geometry><box size="0.02 0.032 0.0373205"/></geometry><material name="gray"/></visual>
+    <collision><origin xyz="-0.05 -0.0156217 0.0182037" rpy="1.0472 0 0"/><geometry><box size="0.02 0.032 0.0373205"/></geometry></collision>
+    <visual><origin xyz="0.05 -0.0156217 0.0182037" rpy="1.0472 0 0"/><geometry><box size="0.02 0.032 0.0373205"/></geometry><material name="gray"/></visual>
+    <collision><origin xyz="0.05 -0.0156217 0.0182037" rpy="1.0472 0 0"/><geometry><box size="0.02 0.032 0.0373205"/></geometry></collision>
   </link>
-  <link name="switch_knob">
+  <link name="switch_handle">
   </link>
-  <joint name="switch_knob_frame" type="fixed">
-    <parent link="switch_link"/><child link="switch_knob"/>
-    <origin xyz="-0.045 -0.02 0.045" rpy="0 0 0"/>
+  <joint name="switch_handle_frame" type="fixed">
+    <parent link="switch_link"/><child link="switch_handle"/>
+    <origin xyz="0 -0.0497413 0.0194275" rpy="0 0 0"/>
   </joint>
   <joint name="base__switch" type="prismatic">
     <parent link="base_link"/><child link="switch_link"/>
-    <origin xyz="0.3 0.061 0.495" rpy="0 0 0"/>
+    <origin xyz="0.3 0.0609 0.4949" rpy="0 0 0"/>
     <axis xyz="0 0.5 0.866025"/>
     <limit lower="0" upper="0.088" effort="4" velocity="1"/>
   </joint>
   <link name="slide_link">
-    <inertial><origin xyz="0.145 -0.025 0.02" rpy="0 0 0"/><mass value="1.5435"/><inertia ixx="0.006174" ixy="0" ixz="0" iyy="0.006174" iyz="0" izz="0.006174"/></inertial>
-    <visual><origin xyz="0.145 -0.025 0.02" rpy="1.0472 0 0"/><geometry><box size="0.28 0.24 0.022"/></geometry><material name="front"/></visual>
-    <collision><origin xyz="0.145 -0.025 0.02" rpy="1.0472 0 0"/><geometry><box size="0.28 0.24 0.022"/></geometry></collision>
-    <visual><origin xyz="0.145 -0.0553109 0.0075" rpy="1.0472 0 0"/><geometry><box size="0.04 0.025 0.07"/></geometry><material name="front"/></visual>
-    <collision><origin xyz="0.145 -0.0553109 0.0075" rpy="1.0472 0 0"/><geometry><box size="0.04 0.025 0.07"/></geometry></collision>
+    <inertial><origin xyz="0.14 -0.00964642 0.00519571" rpy="0 0 0"/><mass value="1.5435"/><inertia ixx="0.006174" ixy="0" ixz="0" iyy="0.006174" iyz="0" izz="0.006174"/></inertial>
+    <visual><origin xyz="0.14 -0.00964642 0.00519571" rpy="1.0472 0 0"/><geometry><box size="0.282 0.241 0.023"/></geometry><material name="front"/></visual>
+    <collision><origin xyz="0.14 -0.00964642 0.00519571" rpy="1.0472 0 0"/><geometry><box size="0.282 0.241 0.023"/></geometry></collision>
+    <visual><origin xyz="0.14 -0.0538759 0.044588" rpy="1.0472 0 0"/><geometry><box size="0.042 0.139 0.023"/></geometry><material name="front"/></visual>
+    <collision><origin xyz="0.14 -0.0538759 0.044588" rpy="1.0472 0 0"/><geometry><box size="0.042 0.139 0.023"/></geometry></collision>
+    <visual><origin xyz="0.14 -0.0789705 -0.033877" rpy="1.0472 0 0"/><geometry><box size="0.042 0.022 0.058"/></geometry><material name="front"/></visual>
+    <collision><origin xyz="0.14 -0.0789705 -0.033877" rpy="1.0472 0 0"/><geometry><box size="0.042 0.022 0.058"/></geometry></collision>
+    <visual><origin xyz="0.14 -1.11604e-05 0.0798845" rpy="1.0472 0 0"/><geometry><box size="0.042 0.024 0.035"/></geometry><material name="front"/></visual>
+    <collision><origin xyz="0.14 -1.11604e-05 0.0798845" rpy="1.0472 0 0"/><geometry><box size="0.042 0.024 0.035"/></geometry></collision>
   </link>
   <link name="door_handle">
   </link>
   <joint name="door_handle_frame" type="fixed">
     <parent link="slide_link"/><child link="door_handle"/>
-    <origin xyz="0.145 -0.0553109 0.0075" rpy="0 0 0"/>
+    <origin xyz="0.14 -0.0538759 0.044588" rpy="0 0 0"/>
   </joint>
   <joint name="base__slide" type="prismatic">
     <parent link="base_link"/><child link="slide_link"/>
@@ -106,12 +126,12 @@
     <collision><origin xyz="-0.1985 -0.0575 0.0505" rpy="0 0 0"/><geometry><box size="0.043 0.195 0.059"/></geometry></collision>
     <visual><origin xyz="0.1985 -0.0575 0.0505" rpy="0 0 0"/><geometry><box size="0.043 0.195 0.059"/></geometry><material name="front"/></visual>
     <collision><origin xyz="0.1985 -0.0575 0.0505" rpy="0 0 0"/><geometry><box size="0.043 0.195 0.059"/></geometry></collision>
-    <visual><origin xyz="0 -0.25 0.04" rpy="0 0 0"/><geometry><box size="0.12 0.02 0.02"/></geometry><material name="front"/></visual>
-    <collision><origin xyz="0 -0.25 0.04" rpy="0 0 0"/><geometry><box size="0.12 0.02 0.02"/></geometry></collision>
-    <visual><origin xyz="-0.0525 -0.21 0.04" rpy="0 0 0"/><geometry><box size="0.015 0.06 0.016"/></geometry><material name="front"/></visual>
-    <collision><origin xyz="-0.0525 -0.21 0.04" rpy="0 0 0"/><geometry><box size="0.015 0.06 0.016"/></geometry></collision>
-    <visual><origin xyz="0.0525 -0.21 0.04" rpy="0 0 0"/><geometry><box size="0.015 0.06 0.016"/></geometry><material name="front"/></visual>
-    <collision><origin xyz="0.0525 -0.21 0.04" rpy="0 0 0"/><geometry><box size="0.015 0.06 0.016"/></geometry></collision>
+    <visual><origin xyz="0 -0.2495 0.04" rpy="0 0 0"/><geometry><box size="0.192 0.023 0.04"/></geometry><material name="front"/></visual>
+    <collision><origin xyz="0 -0.2495 0.04" rpy="0 0 0"/><geometry><box size="0.192 0.023 0.04"/></geometry></collision>
+    <visual><origin xyz="-0.1085 -0.2205 0.041" rpy="0 0 0"/><geometry><box size="0.025 0.081 0.042"/></geometry><material name="front"/></visual>
+    <collision><origin xyz="-0.1085 -0.2205 0.041" rpy="0 0 0"/><geometry><box size="0.025 0.081 0.042"/></geometry></collision>
+    <visual><origin xyz="0.1085 -0.2205 0.041" rpy="0 0 0"/><geometry><box size="0.025 0.081 0.042"/></geometry><material name="front"/></visual>
+    <collision><origin xyz="0.1085 -0.2205 0.041" rpy="0 0 0"/><geometry><box size="0.025 0.081 0.042"/></geometry></collision>
   </link>
   <link name="drawer_handle">
   </link>
@@ -153,8 +173,8 @@
   </joint>
   <link name="plank_link">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="2.84"/><inertia ixx="0.01136" ixy="0" ixz="0" iyy="0.01136" iyz="0" izz="0.01136"/></inertial>
-    <visual><origin xyz="-0.1 0.09 0.43" rpy="0 0 0"/><geometry><box size="0.528 0.14 0.02"/></geometry><material name="wood"/></visual>
-    <collision><origin xyz="-0.1 0.09 0.43" rpy="0 0 0"/><geometry><box size="0.528 0.14 0.02"/></geometry></collision>
+    <visual><origin xyz="-0.1 0.09 0.4305" rpy="0 0 0"/><geometry><box size="0.528 0.14 0.021"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="-0.1 0.09 0.4305" rpy="0 0 0"/><geometry><box size="0.528 0.14 0.021"/></geometry></collision>
   </link>
   <joint name="base__plank" type="fixed">
     <parent link="base_link"/><child link="plank_link"/>

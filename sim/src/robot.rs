@@ -29,6 +29,13 @@ pub struct Robot {
     pub target_euler: [f32; 3],
     /// The last gripper command (+1 open, -1 close).
     pub gripper_action: f32,
+    /// The joint angles the arm's servo is driving toward (the controller's last output).
+    arm_target: [f32; 7],
+    /// The finger position (m, each finger) the gripper's servo is driving toward, and the
+    /// force it may use.
+    finger_target: (f32, f32),
+    /// The finger position at the last physics step and the move the servo asked for then.
+    finger_last: (f32, f32),
     /// The rest pose the IK's null space pulls toward (the scene's neutral joints).
     rest: [f32; 7],
     ik_scratch: DVector,
@@ -132,6 +139,9 @@ impl Robot {
             target_position: Vector::ZERO,
             target_euler: [0.0; 3],
             gripper_action: 1.0,
+            arm_target: rest,
+            finger_target: (0.0, 0.0),
+            finger_last: (0.0, 0.0),
             rest,
             ik_scratch: DVector::zeros(ndofs),
         };
@@ -143,7 +153,7 @@ impl Robot {
                 data.set_motor_max_force(axis, 0.0);
             }
         }
-        robot.apply_gripper(world, 1.0);
+        robot.apply_gripper(1.0);
         Ok(robot)
     }
 
@@ -184,8 +194,9 @@ impl Robot {
         targets.push((self.fingers[0], width / 2.0));
         targets.push((self.fingers[1], width / 2.0));
         joints::set_positions(world, &targets);
-        self.set_arm_targets(world, arm);
-        self.apply_gripper(world, gripper_action);
+        self.set_arm_targets(arm);
+        self.apply_gripper(gripper_action);
+        self.finger_last = (width / 2.0, 0.0);
         let tcp = self.tcp(world);
         self.target_position = tcp.position;
         self.target_euler = euler_from_quat(tcp.rotation);
@@ -205,7 +216,7 @@ impl Robot {
                     self.target_position,
                     quat_from_euler(self.target_euler),
                 );
-                self.set_arm_targets(world, q);
+                self.set_arm_targets(q);
             }
             Action::CartesianAbs {
                 position,
@@ -221,21 +232,21 @@ impl Robot {
                 self.target_position = Vector::from(position);
                 self.target_euler = euler_from_quat(rot);
                 let q = self.solve_ik(world, self.target_position, rot);
-                self.set_arm_targets(world, q);
+                self.set_arm_targets(q);
             }
             Action::JointRel(a) => {
                 let mut q = self.joint_positions(world);
                 for k in 0..7 {
                     q[k] += a[k];
                 }
-                self.set_arm_targets(world, q);
+                self.set_arm_targets(q);
             }
             Action::JointAbs(a) => {
                 let q = [a[0], a[1], a[2], a[3], a[4], a[5], a[6]];
-                self.set_arm_targets(world, q);
+                self.set_arm_targets(q);
             }
         }
-        self.apply_gripper(world, action.gripper());
+        self.apply_gripper(action.gripper());
     }
 
     /// Damped-least-squares IK of the hand for a TCP target, from the measured joints, with
@@ -316,30 +327,72 @@ impl Robot {
         q
     }
 
-    fn set_arm_targets(&self, world: &mut PhysicsWorld, q: [f32; 7]) {
-        let c = &self.control;
-        for (h, target) in self.arm.iter().zip(q) {
-            let (data, axis) = joints::data_mut(&mut world.multibody_joints, *h);
-            data.set_motor_position(axis, target, c.arm_stiffness, c.arm_damping);
-            data.set_motor_max_force(axis, c.arm_max_force);
-        }
+    fn set_arm_targets(&mut self, q: [f32; 7]) {
+        self.arm_target = q;
     }
 
-    fn apply_gripper(&mut self, world: &mut PhysicsWorld, command: f32) {
+    fn apply_gripper(&mut self, command: f32) {
         let open = gripper_opens(command);
         self.gripper_action = if open { 1.0 } else { -1.0 };
         let c = &self.control;
-        let (target, force) = if open {
+        self.finger_target = if open {
             (c.gripper_open_width / 2.0, c.gripper_open_force)
         } else {
             (0.0, c.gripper_close_force)
         };
+    }
+
+    /// Sets the motors for one physics step of `dt` seconds, as pybullet's `POSITION_CONTROL`
+    /// servo does on every step: each joint is asked for `gain · error / dt`, at most its
+    /// speed cap, with at most its force. Called before every physics substep, so the arm
+    /// and the gripper approach their targets over several control steps as CALVIN's do
+    /// (fixture `step_x`: 9.8, 15.1, 17.5 mm per step under a constant action; `gripper`:
+    /// 34.4, 14.8, 6.4 mm closing) instead of in one.
+    pub fn servo(&mut self, world: &mut PhysicsWorld, dt: f32) {
+        let c = &self.control;
+        let arm_cap = c.arm_max_velocity;
+        for (h, target) in self.arm.iter().zip(self.arm_target) {
+            let q = joints::position(&world.multibody_joints, *h);
+            let speed = (c.servo_gain * (target - q) / dt).clamp(-arm_cap, arm_cap);
+            let (data, axis) = joints::data_mut(&mut world.multibody_joints, *h);
+            data.set_motor_velocity(axis, speed, c.arm_damping);
+            data.set_motor_max_force(axis, c.arm_max_force);
+        }
+        // The fingers follow a setpoint that moves as the servo would move them, held by a
+        // stiff force-limited position motor. A velocity motor here (tried) pushed against a
+        // gripped block at its force limit on one substep and let go on the next: the width
+        // jittered by 2.7 mm while carrying and the block slid in the grip.
+        let (target, force) = self.finger_target;
+        let position = joints::position(&world.multibody_joints, self.fingers[0]);
+        let error = target - position;
+        // Blocked: the fingers moved less than half of what the last step asked (free fingers
+        // keep up; fingers on a block stand still). Blocked fingers are driven at the target
+        // itself, so the spring squeezes as hard as it can, up to the force limit, as
+        // pybullet's servo does on a gripped block. A lead of `gain · error` there squeezed
+        // ten times less (rapier's spring is soft against the fingers' small mass) and
+        // carried blocks slid down and out of the grip.
+        let (last_position, last_lead) = self.finger_last;
+        let moved = (position - last_position) * last_lead.signum();
+        // (Closing only: opening fingers are slow because their force is small, 2 N.)
+        let blocked = self.gripper_action < 0.0
+            && last_lead.abs() > 1e-6
+            && last_lead.signum() == error.signum()
+            && moved < 0.5 * last_lead.abs();
+        let lead = if blocked {
+            error
+        } else {
+            (c.servo_gain * error).clamp(-c.finger_max_velocity * dt, c.finger_max_velocity * dt)
+        };
+        self.finger_last = (position, lead);
+        let setpoint = position + lead;
         let (data, axis) = joints::data_mut(&mut world.multibody_joints, self.fingers[0]);
         // Force-based, so the squeeze force is the motor force limit whatever the finger mass.
         // The one motor drives both coupled fingers, so it gets twice the per-finger force.
         // Stiff enough that the force limit, not the spring, sets the squeeze: a softer spring
-        // (2e4) let a 1 kg block work the fingers apart and slip out (measured).
-        data.set_motor_position(axis, target, 2.0e5, 200.0);
+        // (2e4) let a 1 kg block work the fingers apart and slip out (measured). A hard
+        // constraint (1e8) with the servo's speed as its velocity target closed 1.8x faster
+        // than CALVIN's (rapier applies the bias on each of its solver substeps).
+        data.set_motor_position(axis, setpoint, 2.0e5, 200.0);
         data.set_motor_max_force(axis, 2.0 * force);
     }
 }

@@ -161,9 +161,16 @@ pub struct RobotControl {
     pub max_rel_pos: f32,
     /// Radians per unit of a relative orientation action.
     pub max_rel_orn: f32,
-    /// Arm position-motor stiffness (acceleration-based, 1/s²).
-    pub arm_stiffness: f32,
-    /// Arm position-motor damping (1/s).
+    /// Share of a joint's remaining error the servo asks to close on each physics step
+    /// (pybullet's `POSITION_CONTROL` with its default `positionGain` 0.1, which CALVIN uses:
+    /// a commanded velocity of `gain · error / dt`).
+    pub servo_gain: f32,
+    /// Arm joint speed cap (rad/s; CALVIN's `max_velocity` 2).
+    pub arm_max_velocity: f32,
+    /// Finger speed cap (m/s per finger; CALVIN's `maxVelocity=1`).
+    pub finger_max_velocity: f32,
+    /// How hard the arm's velocity motors hold the servo's speed (acceleration-based damping,
+    /// 1/s; large is a stiff velocity constraint, as pybullet's motor is).
     pub arm_damping: f32,
     /// Arm motor force limit (N·m).
     pub arm_max_force: f32,
@@ -193,8 +200,10 @@ impl Default for RobotControl {
             ik_rest_gain: 0.1,
             max_rel_pos: 0.02,
             max_rel_orn: 0.05,
-            arm_stiffness: 2500.0,
-            arm_damping: 100.0,
+            servo_gain: 0.1,
+            arm_max_velocity: 2.0,
+            finger_max_velocity: 1.0,
+            arm_damping: 1.0e5,
             arm_max_force: 200.0,
             gripper_open_width: 0.08,
             gripper_open_force: 2.0,

@@ -163,26 +163,23 @@ fn press_the_button_toggles_the_led_once() {
     );
 }
 
-/// The switch knob is at the edge of the arm's reach for a vertical gripper (measured: the TCP
-/// stalls 3 cm short and the switch moves only 2 cm), so the gripper leans 0.6 rad forward,
-/// as a person would tilt it to reach the back of the desk.
+/// The switch is a bar on two posts (CALVIN's): the closed fingers come in below its front face
+/// and push it up its 60° travel, as CALVIN's fixture stream `switch` does (there the bulb
+/// turns on); the hand stays there, the check is the switch's position and the bulb.
 #[test]
 fn push_the_switch_up_turns_the_bulb_on() {
     let mut w = world();
     assert!(!w.lights().bulb);
-    let tilted = Rotation::from_rotation_x(0.6) * quat_from_euler([PI, 0.0, FRAC_PI_2]);
-    let o = Orientation::Quaternion(tilted.to_array());
-    let go = |w: &mut World, to: [f32; 3], gripper: f32, steps: usize, settle: usize| {
-        move_oriented(w, to, o, gripper, steps, settle)
+    let yaw = 1.5;
+    let go = |w: &mut World, to: [f32; 3], steps: usize, settle: usize| {
+        move_to(w, to, yaw, -1.0, steps, settle)
     };
-    // The knob stands on the lever's end nearer the robot: (0.255, 0.041) in scene D.
-    let (x, y, z) = (0.255, 0.041, 0.55);
-    go(&mut w, [x, y - 0.035, z + 0.08], 1.0, 30, 5);
-    go(&mut w, [x, y, z], 1.0, 15, 8);
-    go(&mut w, [x, y, z], -1.0, 1, 8);
-    // Up the 60° incline by 7 cm, then let go.
-    go(&mut w, [x, y + 0.035, z + 0.0606], -1.0, 30, 10);
-    go(&mut w, [x, y + 0.035, z + 0.0606], 1.0, 1, 10);
+    // In front of the bar's front face, at the height CALVIN's stream pushes from.
+    go(&mut w, [0.30, -0.03, 0.5155], 40, 5);
+    go(&mut w, [0.30, -0.03, 0.4795], 10, 3);
+    go(&mut w, [0.30, 0.005, 0.475], 10, 3);
+    // Up the incline (0, 0.5, 0.866) by 12 cm.
+    go(&mut w, [0.30, 0.065, 0.57892], 40, 10);
     let switch = w.scene_obs()[3];
     assert!(switch > 0.044, "switch moved only {switch} m");
     assert!(

@@ -10,6 +10,9 @@ use playtable_sim::{World, WorldBox};
 /// Half the Panda hand's length along its closing axis (its 20 cm across): the robot's, not
 /// the desk's.
 const HAND_HALF_LENGTH: f32 = 0.1;
+/// How far the finger pads reach below the TCP (m): the robot's (pads to hand z 0.153, the TCP
+/// at 0.14), not the desk's.
+const FINGERTIPS_BELOW_TCP: f32 = 0.013;
 /// Room kept between the deepest grasp in the cabinet and its back wall (m): 4.5 cm keeps
 /// the hand clear of the wall and of what stands on it (measured in scene D).
 const BACK_WALL_ROOM: f32 = 0.045;
@@ -55,6 +58,8 @@ pub struct DeskGeometry {
     pub gripper_open: f32,
     /// Half the hand's length along its closing axis.
     pub hand_half_length: f32,
+    /// How far the finger pads reach below the TCP.
+    pub fingertips_below_tcp: f32,
 }
 
 /// The centre of a surface's sampling box (z: the height of a block's centre resting there).
@@ -153,6 +158,7 @@ impl DeskGeometry {
             shelf_z: shelf_top - 0.02,
             gripper_open: world.scene.robot.control.gripper_open_width,
             hand_half_length: HAND_HALF_LENGTH,
+            fingertips_below_tcp: FINGERTIPS_BELOW_TCP,
         })
     }
 

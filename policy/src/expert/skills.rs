@@ -86,6 +86,29 @@ impl Planner<'_> {
         wrap_near(best, if under_roof { FRAC_PI_2 } else { reference }, PI)
     }
 
+    /// How far (x) to move a hand lying along x over block `i` in the cabinet toward the
+    /// cabinet's middle, so that its ends clear the slanted housings beside the shelf (the
+    /// cabinet's side faces), at most as far as the open fingers still straddle the block
+    /// (closing then slides it under the hand). Upright over a block within its half-length of
+    /// a housing, the hand hit the incline (CALVIN's geometry: 0 of 17 such lifts worked).
+    fn housing_shift(&self, i: usize, yaw: f32) -> f32 {
+        let along_x = yaw.sin().abs() > 0.9;
+        if !along_x {
+            return 0.0;
+        }
+        let x = self.world.block_pose(i).translation.x;
+        let half = self.desk.hand_half_length + 0.002;
+        let room = (self.desk.gripper_open / 2.0 - self.half_x(i) - 0.004).max(0.0);
+        let [left, right] = self.desk.cabinet_x;
+        if x + half > right {
+            -(x + half - right).min(room)
+        } else if x - half < left {
+            (left - (x - half)).min(room)
+        } else {
+            0.0
+        }
+    }
+
     /// Let go and back off when the hand still touches something a task does not need: a
     /// subtask can end with the hand closed on a block (a rotate or a push counts once the
     /// block rests), on the switch, on a handle.
@@ -106,6 +129,7 @@ impl Planner<'_> {
             // Deep in the cabinet, grip the block's front part: the hand stays clear of the
             // back wall and what stands on it.
             c.y = c.y.min(self.desk.deep_grip_y);
+            c.x += self.housing_shift(i, yaw);
         }
         let r = down(yaw, 0.0);
         let t = self.tuning;
@@ -244,26 +268,72 @@ impl Planner<'_> {
     /// go as soon as the drawer would coast past the threshold by itself.
     pub fn move_drawer(&mut self, delta: f32) {
         let h = self.frame("drawer_handle");
-        let r = down(0.0, 0.0);
+        let mut r = down(0.0, 0.0);
         let q = self.world.scene_obs()[1];
-        let carrying = self.carried_block().is_some();
+        let carried = self.carried_block();
+        let carrying = carried.is_some();
         let (side, travel) = if delta > 0.0 {
             (1.0, delta + 0.035)
         } else {
             (-1.0, (-delta + 0.035).min(q + 0.01))
         };
-        let hook = Vector::new(h.x, h.y + side * 0.035, h.z + 0.002);
+        let mut hook = Vector::new(h.x, h.y + side * 0.035, h.z + 0.002);
+        let mut slow = 1;
+        if let (Some(i), true) = (carried, delta > 0.0) {
+            // A block in the hand hangs 1.1 cm below the fingertips: hook its lower centimetre
+            // behind the bar, the fingers just over the bar's top, and pull. The fingers close
+            // along x then, so only the block's other side must fit the room behind the bar
+            // (CALVIN's: 5.8 cm; closing along y, block and fingers are 6.4 cm).
+            if let Some((bar, room_y)) = self.drawer_bar(h) {
+                let e = self.world.block_half_extents(i);
+                if 2.0 * e[0].max(e[1]) <= room_y - bar.max[1] - 0.006 {
+                    let tips = self.desk.fingertips_below_tcp;
+                    let y = 0.5 * (bar.max[1] + room_y);
+                    hook = Vector::new(h.x, y, bar.max[2] + tips + 0.001);
+                    r = down(std::f32::consts::FRAC_PI_2, 0.0);
+                    // Pulled at the bottom edge, the block turns in the grip when the drawer
+                    // is yanked (4.2 kg to 0.45 m/s in two steps): pull at a third of the speed.
+                    slow = 3;
+                }
+            }
+        }
         self.approach(hook + Vector::new(0.0, 0.0, 0.10), r, CLOSE);
         self.go(hook, r, CLOSE, 2);
         let pulled = hook - Vector::new(0.0, side * travel, 0.0);
         let retreat = Vector::new(0.0, 0.0, self.tuning.lift_height);
         let decel = self.tuning.drawer_decel;
-        self.drive_part(1, delta, pulled, r, retreat, carrying.then_some(decel));
+        self.drive_part(
+            1,
+            delta,
+            pulled,
+            r,
+            retreat,
+            carrying.then_some(decel),
+            slow,
+        );
     }
 
-    /// Drive the hand to `end`, moving part `joint` by `delta`, then back off by `retreat`.
-    /// With `release` (the part's deceleration when let go), the hand leaves early, as soon as
-    /// the part would coast past its goal by itself.
+    /// The drawer handle's bar (the drawer box holding the handle frame `h`) and the y where
+    /// the room behind it ends (the front panel's face).
+    fn drawer_bar(&self, h: Vector) -> Option<(playtable_sim::WorldBox, f32)> {
+        let link = self.world.desk_frame_link("drawer_handle")?;
+        let boxes = self.world.desk_link_boxes(link);
+        let contains = |b: &playtable_sim::WorldBox| {
+            (0..3).all(|k| b.min[k] - 1e-4 <= h[k] && h[k] <= b.max[k] + 1e-4)
+        };
+        let bar = *boxes.iter().find(|b| contains(b))?;
+        // The nearest face behind the bar that spans the bar's middle.
+        let room_y = boxes
+            .iter()
+            .filter(|b| b.min[1] > bar.max[1] && b.min[0] <= h.x && h.x <= b.max[0])
+            .map(|b| b.min[1])
+            .fold(f32::MAX, f32::min);
+        (room_y < f32::MAX).then_some((bar, room_y))
+    }
+
+    /// Drive the hand to `end` (`slow` times slower than the tuned speed), moving part `joint`
+    /// by `delta`, then back off by `retreat`. With `release` (the part's deceleration when
+    /// let go), the hand leaves early, as soon as the part would coast past its goal by itself.
     fn drive_part(
         &mut self,
         joint: usize,
@@ -272,10 +342,14 @@ impl Planner<'_> {
         r: Rotation,
         retreat: Vector,
         release: Option<f32>,
+        slow: u32,
     ) {
         let (from, _) = self.end_pose();
         let along = (end - from).normalize_or_zero();
         self.go(end, r, CLOSE, 0);
+        if let Some(w) = self.waypoints.last_mut() {
+            w.steps *= slow;
+        }
         if let Some(decel) = release {
             let q = self.world.scene_obs()[joint];
             self.release_last(Release {
@@ -319,7 +393,7 @@ impl Planner<'_> {
         let end = start - Vector::new(side * travel, 0.0, 0.0);
         let retreat = Vector::new(side * 0.03, -0.04, 0.10);
         let decel = self.tuning.door_decel;
-        self.drive_part(0, delta, end, r, retreat, carrying.then_some(decel));
+        self.drive_part(0, delta, end, r, retreat, carrying.then_some(decel), 1);
     }
 
     /// Press the button with the closed fingers and rise.
@@ -331,18 +405,48 @@ impl Planner<'_> {
         self.go(Vector::new(b.x, b.y, b.z + 0.08), r, CLOSE, 30);
     }
 
-    /// Grip the switch's knob and slide it along its travel, up (`on`) or down.
+    /// Slide the switch with the closed fingers, as a person would: up (`on`) by pushing the
+    /// bar's front face from below, along its travel; down by pressing its back face from
+    /// above. No grip: the bar has no knob to hold.
     pub fn flip_switch(&mut self, on: bool) {
-        let k = self.frame("switch_knob");
-        let r = down(std::f32::consts::FRAC_PI_2, 0.6);
-        let grip = Vector::new(k.x, k.y, k.z + 0.01);
-        self.approach(grip + Vector::new(0.0, -0.035, 0.08), r, OPEN);
-        self.go(grip, r, OPEN, 3);
-        self.set_gripper(CLOSE, 6);
-        let along = Vector::new(0.0, 0.5, 0.866) * if on { 0.075 } else { -0.075 };
-        self.go(grip + along, r, CLOSE, 4);
-        self.set_gripper(OPEN, 4);
-        self.go(grip + along + Vector::new(0.0, -0.06, 0.06), r, OPEN, 30);
+        let h = self.frame("switch_handle");
+        let r = down(std::f32::consts::FRAC_PI_2, 0.0);
+        let slope = Vector::new(0.0, 0.5, 0.866);
+        let normal = Vector::new(0.0, -0.866, 0.5);
+        let [_, _, _, srange] = self.world.part_ranges();
+        let q = self.world.scene_obs()[3];
+        if on {
+            // The fingertips 3.7 cm down the slope from the face and 1.5 cm nearer the
+            // housing than the bar's middle: the fingers touch the face 4 cm above their
+            // tips (CALVIN's fixture `switch` pushes from there and turns the bulb on).
+            let start = h - slope * 0.037 - normal * 0.0145;
+            self.approach(start + Vector::new(0.0, -0.035, 0.04), r, CLOSE);
+            self.go(start + Vector::new(0.0, -0.035, 0.0), r, CLOSE, 0);
+            self.go(start, r, CLOSE, 0);
+            let push = srange[1] - q + 0.03;
+            self.go(start + slope * push, r, CLOSE, 3);
+            let end = start + slope * (push - 0.02);
+            self.go(end, r, CLOSE, 0);
+            self.go(end + Vector::new(0.0, -0.06, 0.06), r, CLOSE, 30);
+        } else {
+            // The fingertips on the bar's back face (3.2 cm up the slope from the front),
+            // pressed down along the travel to just past its lower end.
+            // The hand leans forward (0.6 rad): upright, the wrist over the switch's top end is
+            // out of the arm's reach (measured: the hand stalled 12 cm short in x).
+            let r = down(std::f32::consts::FRAC_PI_2, 0.6);
+            let back = h + slope * 0.032;
+            let start = back + slope * 0.01;
+            self.approach(start + Vector::new(0.0, -0.04, 0.05), r, CLOSE);
+            self.go(start, r, CLOSE, 0);
+            let push = q - srange[0] + 0.02;
+            self.go(back - slope * push, r, CLOSE, 3);
+            self.go(
+                back - slope * push + Vector::new(0.0, -0.04, 0.08),
+                r,
+                CLOSE,
+                30,
+            );
+        }
     }
 
     /// The commanded wrist yaw.

@@ -300,20 +300,21 @@ fn a_cabinet_spot_leaves_the_fingers_room_beside_the_block_there() {
 
 #[test]
 fn the_desk_geometry_is_measured_from_the_scene() {
-    // Scene D's desk as measured by hand when these were constants of the expert (1 mm).
+    // Scene D's desk (CALVIN's geometry, 1 mm): the cabinet's sides are the slanted
+    // housings' faces beside the shelf, the lane 4 cm in front of the door handle's bar.
     let w = default_world();
     let d = DeskGeometry::of(&w).unwrap();
     let close = |a: f32, b: f32| (a - b).abs() < 1e-3;
     assert!(close(d.front_y, -0.18) && close(d.roof_y, 0.02), "{d:?}");
     assert!(
-        close(d.cabinet_x[0], -0.42) && close(d.cabinet_x[1], 0.42),
+        close(d.cabinet_x[0], -0.364) && close(d.cabinet_x[1], 0.164),
         "{d:?}"
     );
     assert!(
-        close(d.deep_grip_y, 0.115) && close(d.lane_y, -0.06),
+        close(d.deep_grip_y, 0.115) && close(d.lane_y, -0.0746),
         "{d:?}"
     );
-    assert!(close(d.door_half_width, 0.14) && close(d.drawer_inside_half_y, 0.0975));
+    assert!(close(d.door_half_width, 0.141) && close(d.drawer_inside_half_y, 0.0975));
     assert!(close(d.drawer_free_x, 0.08) && close(d.drawer_drop_y, -0.27));
     // The same desk 2 cm nearer the robot and 2 cm to the right: the fixed shapes move with it.
     let (file, text) = playtable_sim::bundled::scene("D").unwrap();

@@ -81,10 +81,22 @@ impl Scene {
                 "radians",
             ),
             (
-                "robot.control.arm_stiffness".into(),
-                vec![c.arm_stiffness],
+                "robot.control.servo_gain".into(),
+                vec![c.servo_gain],
+                1.0,
+                "a share of the error",
+            ),
+            (
+                "robot.control.arm_max_velocity".into(),
+                vec![c.arm_max_velocity],
                 HIGH,
-                "a gain",
+                "rad/s",
+            ),
+            (
+                "robot.control.finger_max_velocity".into(),
+                vec![c.finger_max_velocity],
+                HIGH,
+                "m/s",
             ),
             (
                 "robot.control.arm_damping".into(),

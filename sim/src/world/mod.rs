@@ -167,7 +167,7 @@ impl World {
         self.lights
     }
 
-    /// World pose of a desk link or named frame (`drawer_handle`, `door_handle`, `switch_knob`,
+    /// World pose of a desk link or named frame (`drawer_handle`, `door_handle`, `switch_handle`,
     /// `button_top`, `drawer_inside`, ...).
     pub fn desk_link_pose(&self, link: &str) -> Result<Pose> {
         let (body, body_from_link) = self.desk.urdf.frame(link)?;

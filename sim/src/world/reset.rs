@@ -69,6 +69,9 @@ impl World {
             body.set_linvel(Vector::ZERO, true);
             body.set_angvel(Vector::ZERO, true);
         }
+        // The motors still hold the last step's servo speeds: set them for the new targets.
+        self.robot
+            .servo(&mut self.phys, self.scene.physics.timestep);
         self.phys.step();
         Ok(())
     }

@@ -13,7 +13,8 @@ pub struct StepTimings {
     /// The controller: the action turned into joint targets (IK for Cartesian actions) and
     /// set on the motors.
     pub controller: Duration,
-    /// The physics substeps (rapier), with the finiteness check before each.
+    /// The physics substeps (rapier), with the joint servo and the finiteness check before
+    /// each.
     pub physics: Duration,
     /// The button and switch logic.
     pub lights: Duration,
@@ -44,10 +45,12 @@ impl World {
         let started = Instant::now();
         self.robot.apply(&mut self.phys, action);
         let controlled = Instant::now();
+        let dt = self.scene.physics.timestep;
         for _ in 0..self.scene.physics.substeps {
             if !self.bodies_finite() {
                 break;
             }
+            self.robot.servo(&mut self.phys, dt);
             IN_PHYSICS_STEP.with(|f| f.set(true));
             let stepped = catch_unwind(AssertUnwindSafe(|| self.phys.step()));
             IN_PHYSICS_STEP.with(|f| f.set(false));

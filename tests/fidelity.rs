@@ -1,0 +1,185 @@
+//! playtable beside CALVIN (issue #16): each of CALVIN's measured action streams
+//! (`tests/fixtures/calvin/`, its README says how they were measured) replayed in playtable
+//! from the same reset, compared step by step with CALVIN's own trajectory.
+//!
+//! Tolerances, and why:
+//! - TCP within 2 mm at every step on the free-space streams: both run the same relative
+//!   controller and IK on the same kinematics, so what is left is the servo's transient and
+//!   the two IKs' small differences (CALVIN's undershoots a little more on a step).
+//! - gripper width within 3 mm at every step: the servo is CALVIN's (`gain · error` per
+//!   physics step, capped), so the widths agree to the contact model's squeeze.
+//! - no arm joint faster than CALVIN's cap (2 rad/s = 0.0667 rad per control step) + 1%.
+//! - the part a stream moves within 5 mm of CALVIN's travel at every step: the contact
+//!   models differ (rapier's, not Bullet's), the friction and the geometry do not.
+//! - the switch push ends with the bulb on, as CALVIN's does.
+//!
+//! `python3 scripts/fidelity.py` prints the same comparison as a table.
+
+// Tests report measured numbers.
+#![allow(clippy::print_stdout, clippy::print_stderr)]
+
+use std::path::{Path, PathBuf};
+
+use playtable::files::{read_actions, read_reset};
+use playtable::sim::{Scene, World};
+
+const TCP_MM: f32 = 2.0;
+const GRIP_MM: f32 = 3.0;
+const PART_MM: f32 = 5.0;
+const JOINT_CAP: f32 = 2.0 / 30.0 * 1.01;
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/calvin")
+}
+
+/// CALVIN's state after each step: `(step, robot_obs, scene_obs)`, step -1 the reset.
+fn calvin(stream: &str) -> Vec<(i64, Vec<f32>, Vec<f32>)> {
+    let text = std::fs::read_to_string(fixtures().join(stream).join("calvin.jsonl")).unwrap();
+    text.lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            let nums = |k: &str| -> Vec<f32> {
+                v[k].as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap() as f32)
+                    .collect()
+            };
+            (
+                v["step"].as_i64().unwrap(),
+                nums("robot_obs"),
+                nums("scene_obs"),
+            )
+        })
+        .collect()
+}
+
+/// The worst differences of one stream.
+#[derive(Debug, Default)]
+struct Worst {
+    tcp_mm: f32,
+    gripper_mm: f32,
+    joint_rad_per_step: f32,
+    part_mm: f32,
+    bulb: f32,
+    calvin_bulb: f32,
+}
+
+fn replay(stream: &str, part: Option<usize>) -> Worst {
+    let dir = fixtures().join(stream);
+    let reset = read_reset(&fixtures().join("reset_state6.json")).unwrap();
+    let actions = read_actions(&dir.join("actions.jsonl")).unwrap();
+    let reference = calvin(stream);
+    let mut world = World::new(&Scene::load("D").unwrap()).unwrap();
+    world
+        .reset_from_obs(&reset.robot_obs, &reset.scene_obs)
+        .unwrap();
+    let mut worst = Worst::default();
+    let mut prev = world.robot_obs();
+    for (step, action) in actions.iter().enumerate() {
+        world.step(action);
+        let r = world.robot_obs();
+        let s = world.scene_obs();
+        let (_, cr, cs) = reference
+            .iter()
+            .find(|(k, _, _)| *k == step as i64)
+            .unwrap_or_else(|| panic!("{stream}: CALVIN has no step {step}"));
+        let tcp = ((0..3).map(|k| (r[k] - cr[k]).powi(2)).sum::<f32>()).sqrt();
+        worst.tcp_mm = worst.tcp_mm.max(tcp * 1000.0);
+        worst.gripper_mm = worst.gripper_mm.max((r[6] - cr[6]).abs() * 1000.0);
+        let joint = (7..14).map(|k| (r[k] - prev[k]).abs()).fold(0.0, f32::max);
+        worst.joint_rad_per_step = worst.joint_rad_per_step.max(joint);
+        if let Some(j) = part {
+            worst.part_mm = worst.part_mm.max((s[j] - cs[j]).abs() * 1000.0);
+        }
+        prev = r;
+        worst.bulb = s[4];
+        worst.calvin_bulb = cs[4];
+    }
+    eprintln!("{stream}: {worst:?}");
+    worst
+}
+
+fn free_space(stream: &str) {
+    let w = replay(stream, None);
+    assert!(w.tcp_mm <= TCP_MM, "{stream}: TCP {:.2} mm", w.tcp_mm);
+    assert!(
+        w.gripper_mm <= GRIP_MM,
+        "{stream}: gripper {:.2} mm",
+        w.gripper_mm
+    );
+    assert!(
+        w.joint_rad_per_step <= JOINT_CAP,
+        "{stream}: a joint moved {:.4} rad in a step",
+        w.joint_rad_per_step
+    );
+}
+
+fn contact(stream: &str, part: usize) -> Worst {
+    let w = replay(stream, Some(part));
+    assert!(
+        w.gripper_mm <= GRIP_MM,
+        "{stream}: gripper {:.2} mm",
+        w.gripper_mm
+    );
+    assert!(
+        w.joint_rad_per_step <= JOINT_CAP,
+        "{stream}: a joint moved {:.4} rad in a step",
+        w.joint_rad_per_step
+    );
+    assert!(w.part_mm <= PART_MM, "{stream}: part {:.2} mm", w.part_mm);
+    w
+}
+
+#[test]
+fn trans_x() {
+    free_space("trans_x");
+}
+
+#[test]
+fn rot_z() {
+    free_space("rot_z");
+}
+
+#[test]
+fn gripper() {
+    free_space("gripper");
+}
+
+#[test]
+fn step_x() {
+    free_space("step_x");
+}
+
+#[test]
+fn random_smooth() {
+    free_space("random_smooth");
+}
+
+#[test]
+fn abs() {
+    free_space("abs");
+}
+
+#[test]
+fn drawer() {
+    contact("drawer", 1);
+}
+
+#[test]
+fn door() {
+    contact("door", 0);
+}
+
+#[test]
+fn button() {
+    contact("button", 2);
+}
+
+#[test]
+fn switch() {
+    let w = contact("switch", 3);
+    assert_eq!(w.calvin_bulb, 1.0, "CALVIN's push turns the bulb on");
+    assert_eq!(w.bulb, w.calvin_bulb, "the bulb after the push");
+}
