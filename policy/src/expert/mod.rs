@@ -152,8 +152,16 @@ impl Policy for Scripted {
             if self.step_in_waypoint > 0
                 && rel.coasts_past(parts[rel.joint], speeds[rel.joint] * rel.dir)
             {
-                // Back off from where the hand is now (the command runs ahead of it).
-                let tcp = Vector::from_slice(&obs.robot_obs[0..3]);
+                // Back off from where the hand is now (the command runs ahead of it), or, with
+                // the hand between two of the part's faces, from where it was commanded: the
+                // servo lags about 1.7 steps, so a command reset to the hand stops it dead and
+                // the face behind it, coasting on, catches it (7 of 300 places after a carried
+                // drawer opening started with the hand on the drawer).
+                let tcp = if rel.in_gap {
+                    self.last_cmd.0
+                } else {
+                    Vector::from_slice(&obs.robot_obs[0..3])
+                };
                 let r = self.last_cmd.1;
                 let w = &mut self.plan[self.index];
                 w.position = tcp;

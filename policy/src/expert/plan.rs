@@ -50,6 +50,9 @@ pub struct Release {
     /// drawer's handle is caught up by the coasting drawer front, which then stops against it
     /// with the hand touching it when the next subtask starts.
     pub along: Vector,
+    /// Whether the hand sits between two of the part's faces (behind a drawer's handle bar, in
+    /// front of its panel), so that it must move on with the part when it lets go.
+    pub in_gap: bool,
 }
 
 impl Release {

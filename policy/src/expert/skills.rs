@@ -9,6 +9,10 @@ use rapier3d::math::{Rotation, Vector};
 use super::plan::{Planner, Release, CLOSE, OPEN};
 use super::{down, wrap_near};
 
+/// How far from its end (m) the door may rest and still leave a compartment open enough for
+/// a grasp: a finished push rests there exactly.
+const UNCOVERED: f32 = 0.02;
+
 impl Planner<'_> {
     /// A block the hand touches.
     pub fn held_block(&self) -> Option<usize> {
@@ -106,6 +110,30 @@ impl Planner<'_> {
             (left - (x - half)).min(room)
         } else {
             0.0
+        }
+    }
+
+    /// Push the door to the end that uncovers the compartment block `i` lies in, when it
+    /// rests part-way: a `move_slider_*` subtask ends at its threshold and the door coasts to
+    /// rest with its plate over part of the other compartment (0.07 of 0.28 m after a push to
+    /// the right in D), where the hand, lying along x, meets the plate's lower edge on its way
+    /// down (all 3 failed lifts from the cabinet in D's first 300 chains).
+    pub fn uncover(&mut self, i: usize) {
+        let p = self.world.block_pose(i).translation;
+        let surfaces = &self.world.scene.surfaces;
+        let (Some(l), Some(r)) = (surfaces.get("slider_left"), surfaces.get("slider_right")) else {
+            return;
+        };
+        if p.y <= self.desk.roof_y {
+            return;
+        }
+        let mid = 0.25 * (l.min[0] + l.max[0] + r.min[0] + r.max[0]);
+        let q = self.world.scene_obs()[0];
+        let [lo, hi] = self.world.part_ranges()[0];
+        // The door at its low end leaves the left compartment open (see `cabinet_spot`).
+        let delta = if p.x < mid { lo - q } else { hi - q };
+        if delta.abs() > UNCOVERED {
+            self.move_door(delta);
         }
     }
 
@@ -310,6 +338,7 @@ impl Planner<'_> {
             retreat,
             carrying.then_some(decel),
             slow,
+            delta > 0.0,
         );
     }
 
@@ -333,7 +362,9 @@ impl Planner<'_> {
 
     /// Drive the hand to `end` (`slow` times slower than the tuned speed), moving part `joint`
     /// by `delta`, then back off by `retreat`. With `release` (the part's deceleration when
-    /// let go), the hand leaves early, as soon as the part would coast past its goal by itself.
+    /// let go), the hand leaves early, as soon as the part would coast past its goal by itself;
+    /// `in_gap` as in [`Release`].
+    #[allow(clippy::too_many_arguments)]
     fn drive_part(
         &mut self,
         joint: usize,
@@ -343,6 +374,7 @@ impl Planner<'_> {
         retreat: Vector,
         release: Option<f32>,
         slow: u32,
+        in_gap: bool,
     ) {
         let (from, _) = self.end_pose();
         let along = (end - from).normalize_or_zero();
@@ -359,6 +391,7 @@ impl Planner<'_> {
                 decel,
                 retreat,
                 along,
+                in_gap,
             });
         }
         self.go(end + retreat, r, CLOSE, 30);
@@ -393,7 +426,16 @@ impl Planner<'_> {
         let end = start - Vector::new(side * travel, 0.0, 0.0);
         let retreat = Vector::new(side * 0.03, -0.04, 0.10);
         let decel = self.tuning.door_decel;
-        self.drive_part(0, delta, end, r, retreat, carrying.then_some(decel), 1);
+        self.drive_part(
+            0,
+            delta,
+            end,
+            r,
+            retreat,
+            carrying.then_some(decel),
+            1,
+            false,
+        );
     }
 
     /// Press the button with the closed fingers and rise.

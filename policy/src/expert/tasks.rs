@@ -21,6 +21,7 @@ impl Planner<'_> {
                 let Some(i) = self.block_index(block) else {
                     return;
                 };
+                self.uncover(i);
                 let yaw = self.grasp_yaw(i, yaw0);
                 self.lift(i, yaw);
             }

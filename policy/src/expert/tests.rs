@@ -109,6 +109,7 @@ fn a_release_waits_until_the_part_would_coast_past_its_goal() {
         decel: 0.001,
         retreat: Vector::ZERO,
         along: Vector::NEG_Y,
+        in_gap: true,
     };
     // 2 cm left at 5 mm/step coasts 12.5 mm: not yet; at 7 mm/step 24.5 mm: let go.
     assert!(!r.coasts_past(0.08, 0.005));
