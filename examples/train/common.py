@@ -29,7 +29,8 @@ def task_names(dataset: Path) -> list:
     except ImportError:
         path = dataset / "tasks.json"
         if path.exists():
-            return json.loads(path.read_text())
+            # `playtable tasks list --json` writes one object per task, in the runtime's order.
+            return [t["name"] if isinstance(t, dict) else t for t in json.loads(path.read_text())]
         sys.exit("needs playtable's Python package (for the task order), or DATASET/tasks.json "
                  "(`playtable tasks list --json`)")
 

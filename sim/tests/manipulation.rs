@@ -5,9 +5,7 @@
 //! block, open the drawer, push the door, press the button, push the switch.
 
 use playtable_sim::chains::EVAL_ROBOT_OBS;
-use playtable_sim::math::quat_from_euler;
 use playtable_sim::{Action, Orientation, Scene, World};
-use rapier3d::math::Rotation;
 use std::f32::consts::{FRAC_PI_2, PI};
 
 /// Scene D with red at T0, blue at T1 (both yaw π/2), pink in slider_left; parts at 0.
