@@ -334,12 +334,36 @@ impl playtable::policy::Policy for Slammer {
     }
 }
 
+/// Scene D with an arm servo that closes the whole error every physics step at up to
+/// 100 rad/s: CALVIN's speed cap (2 rad/s) keeps the real arm from blowing up, this one
+/// cannot follow a slammed target (the gripper camera moves at 97 m/s in the first step,
+/// measured).
+fn uncapped_arm(scene: &mut playtable::sim::Scene) {
+    let c = &mut scene.robot.control;
+    c.servo_gain = 1.0;
+    c.arm_max_velocity = 100.0;
+    c.arm_max_force = 1.0e5;
+}
+
+/// The same, as the `[robot.control]` table of a scene file.
+const UNCAPPED_ARM: &str =
+    "\n[robot.control]\nservo_gain = 1.0\narm_max_velocity = 100.0\narm_max_force = 100000.0\n";
+
+/// Scene D's text with `table` inserted before its `[desk]` table.
+fn scene_d_with(table: &str) -> String {
+    let text = include_str!("../scenes/calvin_D.toml");
+    let at = text.find("\n[desk]").expect("scene D has a [desk] table");
+    format!("{}{table}{}", &text[..at], &text[at..])
+}
+
 /// A chain driven into instability ends there with the step and body named in its result;
 /// the other chains of the run go on as before.
 #[test]
 fn a_chain_that_blows_up_is_stopped_and_the_run_goes_on() {
     use playtable::eval::Evaluator;
-    let outcome = Evaluator::new(playtable::sim::Scene::load("D").unwrap(), "D")
+    let mut scene = playtable::sim::Scene::load("D").unwrap();
+    uncapped_arm(&mut scene);
+    let outcome = Evaluator::new(scene, "D")
         .policy("slam chain 0", |chain| {
             Ok(if chain == 0 {
                 Box::new(Slammer(0)) as Box<dyn playtable::policy::Policy>
@@ -363,11 +387,14 @@ fn a_chain_that_blows_up_is_stopped_and_the_run_goes_on() {
     assert_eq!(calm.steps, vec![360]);
 }
 
-/// A rollout driven into instability (absolute targets jumped across the room every step)
-/// stops with an error naming the step and body instead of writing on from a broken state.
+/// A rollout driven into instability (absolute targets jumped across the room every step,
+/// with an uncapped arm) stops with an error naming the step and body instead of writing on
+/// from a broken state.
 #[test]
 fn a_rollout_that_blows_up_stops_with_the_body_named() {
     let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("uncapped.toml");
+    std::fs::write(&scene, scene_d_with(UNCAPPED_ARM)).unwrap();
     let actions = dir.path().join("a.jsonl");
     let lines: Vec<String> = (0..30)
         .map(|i| {
@@ -384,6 +411,8 @@ fn a_rollout_that_blows_up_stops_with_the_body_named() {
     let out = dir.path().join("o.jsonl");
     let o = playtable(&[
         "rollout",
+        "--scene",
+        scene.to_str().unwrap(),
         "--actions",
         actions.to_str().unwrap(),
         "--out",
@@ -398,11 +427,14 @@ fn a_rollout_that_blows_up_stops_with_the_body_named() {
     assert!(!out.exists(), "a half-written output was left");
 }
 
-/// A panic inside the physics engine (a robot stood on the desk top and driven into it: rapier
-/// asserts on NaN in its joint constraints within the first step) is caught by the world and
-/// reported as unstable physics with the step, not as a panic with a backtrace.
+/// A robot stood on the desk top and driven into it is stopped as unstable physics, with the
+/// step and the body named, and leaves no half-written output. (With the old stiff arm motor
+/// rapier panicked on NaN in its joint constraints within the first step, and the world
+/// turned the panic into this error; with CALVIN's capped servo the blow-up check stops the
+/// step first, in step 2, and no input tried (fast servo, huge forces, contact frequencies,
+/// length units) makes the engine panic any more; the catch stays in `World::step`.)
 #[test]
-fn a_panic_inside_the_physics_engine_is_an_error() {
+fn a_robot_stood_in_the_desk_is_stopped_as_unstable() {
     let dir = tempfile::tempdir().unwrap();
     let scene = dir.path().join("on_desk.toml");
     let text = include_str!("../scenes/calvin_D.toml").replacen(
@@ -421,8 +453,12 @@ fn a_panic_inside_the_physics_engine_is_an_error() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    let e = common::fails_with(&o, "physics engine failed");
-    assert!(e.contains("unstable physics after control step"), "{e}");
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("unstable physics after control step") && e.contains("desk/"),
+        "{e}"
+    );
     assert!(!out.exists(), "a half-written output was left");
 }
 

@@ -217,8 +217,8 @@ fn regression_huge_neutral_joint() {
 #[test]
 fn regression_nan_in_a_urdf_number() {
     let urdf = DESK.replacen(
-        r#"<origin xyz="0.3 0.061 0.495""#,
-        r#"<origin xyz="nan 0.061 0.495""#,
+        r#"<origin xyz="0.3 0.0609 0.4949""#,
+        r#"<origin xyz="nan 0.0609 0.4949""#,
         1,
     );
     assert_ne!(urdf, DESK);
@@ -240,11 +240,16 @@ fn regression_joint_to_a_missing_link_and_huge_origin() {
         e.contains("joint `base__switch`: child link `nowhere` is not a link of this file"),
         "{e}"
     );
-    let e = load_with_desk(&DESK.replacen(
-        r#"<origin xyz="0.3 0.061 0.495""#,
-        r#"<origin xyz="1e30 0.061 0.495""#,
+    let urdf = DESK.replacen(
+        r#"<origin xyz="0.3 0.0609 0.4949""#,
+        r#"<origin xyz="1e30 0.0609 0.4949""#,
         1,
-    ));
+    );
+    assert_ne!(
+        urdf, DESK,
+        "the switch joint's origin is not where the test expects it"
+    );
+    let e = load_with_desk(&urdf);
     assert!(e.contains("joint `base__switch` origin xyz"), "{e}");
 }
 
