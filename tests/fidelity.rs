@@ -156,7 +156,7 @@ const STREAMS: [(&str, Bound); 10] = [
     (
         "gripper",
         Bound {
-            gripper_mm: 7.5,
+            gripper_mm: 3.5,
             ..ISSUE
         },
     ),
@@ -170,7 +170,7 @@ const STREAMS: [(&str, Bound); 10] = [
     (
         "random_smooth",
         Bound {
-            gripper_mm: 7.5,
+            gripper_mm: 3.5,
             ..ISSUE
         },
     ),

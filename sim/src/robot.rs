@@ -358,24 +358,39 @@ impl Robot {
             data.set_motor_velocity(axis, speed, c.arm_damping);
             data.set_motor_max_force(axis, c.arm_max_force);
         }
-        // The fingers follow a setpoint that moves as the servo would move them, held by a
-        // stiff force-limited position motor. A velocity motor here (tried) pushed against a
-        // gripped block at its force limit on one substep and let go on the next: the width
-        // jittered by 2.7 mm while carrying and the block slid in the grip.
+        // Opening fingers run pybullet's velocity servo itself (`gain · error / dt`, capped,
+        // at most the small opening force), as the arm does: on the stiff spring below they
+        // carried their momentum on past the servo's speed and opened 7 mm ahead of CALVIN's
+        // in the second step (fixture `gripper`: 63.5 against 56.3 mm). Closing fingers stay
+        // on the spring: a velocity motor there (tried) pushed against a gripped block at its
+        // force limit on one substep and let go on the next (the width jittered by 2.7 mm
+        // while carrying and the block slid in the grip), and closing at the servo's speed
+        // (tried: within 2 mm of CALVIN's widths) slammed a finger into a block the hand was
+        // off-centre over and shoved it out of the grasp (the expert's lifts from the right
+        // compartment fell from 92% to 85%).
         let (target, force) = self.finger_target;
         let position = joints::position(&world.multibody_joints, self.fingers[0]);
         let error = target - position;
-        // Blocked: the fingers moved less than half of what the last step asked (free fingers
-        // keep up; fingers on a block stand still). Blocked fingers are driven at the target
-        // itself, so the spring squeezes as hard as it can, up to the force limit, as
-        // pybullet's servo does on a gripped block. A lead of `gain · error` there squeezed
-        // ten times less (rapier's spring is soft against the fingers' small mass) and
-        // carried blocks slid down and out of the grip.
+        let (data, axis) = joints::data_mut(&mut world.multibody_joints, self.fingers[0]);
+        // The one motor drives both coupled fingers, so it gets twice the per-finger force.
+        data.set_motor_max_force(axis, 2.0 * force);
+        if self.gripper_action > 0.0 {
+            let cap = c.finger_max_velocity;
+            let speed = (c.servo_gain * error / dt).clamp(-cap, cap);
+            self.finger_last = (position, speed * dt);
+            data.set_motor_velocity(axis, speed, c.arm_damping);
+            return;
+        }
+        // Closing, the fingers follow a setpoint that moves as the servo would move them,
+        // held by a stiff force-limited position motor. Blocked (they moved less than half of
+        // what the last step asked: free fingers keep up, fingers on a block stand still),
+        // they are driven at the target itself, so the spring squeezes as hard as it can, up
+        // to the force limit, as pybullet's servo does on a gripped block. A lead of
+        // `gain · error` there squeezed ten times less (rapier's spring is soft against the
+        // fingers' small mass) and carried blocks slid down and out of the grip.
         let (last_position, last_lead) = self.finger_last;
         let moved = (position - last_position) * last_lead.signum();
-        // (Closing only: opening fingers are slow because their force is small, 2 N.)
-        let blocked = self.gripper_action < 0.0
-            && last_lead.abs() > 1e-6
+        let blocked = last_lead.abs() > 1e-6
             && last_lead.signum() == error.signum()
             && moved < 0.5 * last_lead.abs();
         let lead = if blocked {
@@ -384,15 +399,11 @@ impl Robot {
             (c.servo_gain * error).clamp(-c.finger_max_velocity * dt, c.finger_max_velocity * dt)
         };
         self.finger_last = (position, lead);
-        let setpoint = position + lead;
-        let (data, axis) = joints::data_mut(&mut world.multibody_joints, self.fingers[0]);
         // Force-based, so the squeeze force is the motor force limit whatever the finger mass.
-        // The one motor drives both coupled fingers, so it gets twice the per-finger force.
         // Stiff enough that the force limit, not the spring, sets the squeeze: a softer spring
         // (2e4) let a 1 kg block work the fingers apart and slip out (measured). A hard
         // constraint (1e8) with the servo's speed as its velocity target closed 1.8x faster
         // than CALVIN's (rapier applies the bias on each of its solver substeps).
-        data.set_motor_position(axis, setpoint, 2.0e5, 200.0);
-        data.set_motor_max_force(axis, 2.0 * force);
+        data.set_motor_position(axis, position + lead, 2.0e5, 200.0);
     }
 }

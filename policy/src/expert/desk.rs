@@ -60,6 +60,14 @@ pub struct DeskGeometry {
     pub hand_half_length: f32,
     /// How far the finger pads reach below the TCP.
     pub fingertips_below_tcp: f32,
+    /// The front edge (y) of the door plate's lowest part: a block on the desk top in front
+    /// of the door must stay short of it.
+    pub door_plate_y: f32,
+    /// The desk top's surface height (z).
+    pub top_z: f32,
+    /// The fixed desk's boxes standing on the desk top (the button's pad): a block slid
+    /// along the top stops against them.
+    pub top_obstacles: Vec<WorldBox>,
 }
 
 /// The centre of a surface's sampling box (z: the height of a block's centre resting there).
@@ -87,11 +95,26 @@ impl DeskGeometry {
         let inside_xy = |b: &WorldBox, p: [f32; 3]| {
             b.min[0] <= p[0] && p[0] <= b.max[0] && b.min[1] <= p[1] && p[1] <= b.max[1]
         };
-        let top = world
-            .desk_link_boxes("base_link")
-            .into_iter()
+        let base = world.desk_link_boxes("base_link");
+        let top = base
+            .iter()
             .filter(|b| inside_xy(b, table) && b.max[2] <= table[2])
-            .max_by(|a, b| a.max[2].total_cmp(&b.max[2]))?;
+            .max_by(|a, b| a.max[2].total_cmp(&b.max[2]))
+            .copied()?;
+        // Boxes resting on the top within its footprint and rising above it by more than a
+        // slid block's bottom could ride over.
+        let top_obstacles = base
+            .iter()
+            .filter(|b| {
+                (b.min[2] - top.max[2]).abs() < 0.002
+                    && b.max[2] > top.max[2] + 0.003
+                    && b.min[0] < top.max[0]
+                    && b.max[0] > top.min[0]
+                    && b.min[1] < top.max[1]
+                    && b.max[1] > top.min[1]
+            })
+            .copied()
+            .collect();
 
         // The shelf, between the two compartments' surfaces, and its walls: rays along the
         // shelf just above it, at the compartments' back edge, against the fixed desk.
@@ -159,6 +182,9 @@ impl DeskGeometry {
             gripper_open: world.scene.robot.control.gripper_open_width,
             hand_half_length: HAND_HALF_LENGTH,
             fingertips_below_tcp: FINGERTIPS_BELOW_TCP,
+            door_plate_y: plate.min[1],
+            top_z: top.max[2],
+            top_obstacles,
         })
     }
 

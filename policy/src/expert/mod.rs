@@ -3,8 +3,8 @@
 //! joint writes).
 //!
 //! It is a planner: when a subtask starts, the task's plan (`tasks.rs`) is composed of named
-//! skills (`skills.rs`, `place.rs`: grasp, lift, rotate, push, place, stack, move a part,
-//! press, flip) written in motion primitives (`plan.rs`), around the desk's geometry
+//! skills (`skills.rs`, `place.rs`, `push.rs`: grasp, lift, rotate, push, place, stack, move
+//! a part, press, flip) written in motion primitives (`plan.rs`), around the desk's geometry
 //! ([`DeskGeometry`]) and with the numbers of [`ExpertTuning`]. [`Scripted`] then follows the
 //! plan's waypoints one control step at a time, and plans again when a plan ran out without
 //! the subtask done.
@@ -12,6 +12,7 @@
 mod desk;
 mod place;
 mod plan;
+mod push;
 mod skills;
 mod tasks;
 #[cfg(test)]
@@ -39,8 +40,8 @@ pub struct Scripted {
     planned: bool,
     /// Plans made again this subtask because the last one ran out without success.
     replans: u32,
-    /// Door and drawer values at the last step, for their speeds.
-    last_parts: [f32; 2],
+    /// `scene_obs` at the last step, for the speeds of parts and blocks a release watches.
+    last_scene: Vec<f32>,
     /// The last commanded TCP pose.
     last_cmd: (Vector, Rotation),
     /// The gripper command when the plan was made.
@@ -88,7 +89,7 @@ impl Scripted {
             planned: false,
             last_gripper: OPEN,
             replans: 0,
-            last_parts: [0.0; 2],
+            last_scene: Vec::new(),
             last_cmd: (Vector::ZERO, Rotation::IDENTITY),
         }
     }
@@ -145,13 +146,17 @@ impl Policy for Scripted {
                 self.plan = planner.waypoints;
             }
         }
-        let parts = [obs.scene_obs[0], obs.scene_obs[1]];
-        let speeds = [parts[0] - self.last_parts[0], parts[1] - self.last_parts[1]];
-        self.last_parts = parts;
-        if let Some(rel) = self.plan.get(self.index).and_then(|w| w.release) {
-            if self.step_in_waypoint > 0
-                && rel.coasts_past(parts[rel.joint], speeds[rel.joint] * rel.dir)
-            {
+        let speed_of = |k: usize, last: &[f32]| match (obs.scene_obs.get(k), last.get(k)) {
+            (Some(q), Some(l)) => (*q, q - l),
+            (Some(q), None) => (*q, 0.0),
+            _ => (0.0, 0.0),
+        };
+        let release = self.plan.get(self.index).and_then(|w| w.release);
+        let watched = release.map(|rel| speed_of(rel.joint, &self.last_scene));
+        self.last_scene.clear();
+        self.last_scene.extend_from_slice(obs.scene_obs);
+        if let (Some(rel), Some((q, v))) = (release, watched) {
+            if self.step_in_waypoint > 0 && rel.coasts_past(q, v * rel.dir) {
                 // Back off from where the hand is now (the command runs ahead of it), or, with
                 // the hand between two of the part's faces, from where it was commanded: the
                 // servo lags about 1.7 steps, so a command reset to the hand stops it dead and
@@ -170,7 +175,7 @@ impl Policy for Scripted {
                 self.step_in_waypoint = 0;
                 let speed = self.tuning.speed;
                 let steps = ((rel.retreat.length() / speed).ceil() as u32).max(1);
-                let coast = rel.coast(speeds[rel.joint] * rel.dir, steps);
+                let coast = rel.coast(v * rel.dir, steps);
                 if let Some(next) = self.plan.get_mut(self.index) {
                     next.position = tcp + rel.along * coast + rel.retreat;
                     next.rotation = r;

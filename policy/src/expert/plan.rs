@@ -30,12 +30,15 @@ pub struct Waypoint {
     pub release: Option<Release>,
 }
 
+/// How many control steps the arm's servo runs behind its command (measured: about 1.7).
+const SERVO_LAG_STEPS: f32 = 2.0;
+
 /// "Let go when it will get there by itself": a part pushed (or pulled) by a hand that must
 /// touch nothing when the part crosses its threshold, because the next subtask checks that
 /// the hand holds a block and nothing else.
 #[derive(Debug, Clone, Copy)]
 pub struct Release {
-    /// Index of the part's joint in `scene_obs` (0 door, 1 drawer).
+    /// The watched value's index in `scene_obs` (0 door, 1 drawer, `6 + 6 i` block `i`'s x).
     pub joint: usize,
     /// The joint value to pass (already past the task's threshold by a margin).
     pub goal: f32,
@@ -60,7 +63,16 @@ impl Release {
     /// past the goal.
     pub fn coasts_past(&self, q: f32, v: f32) -> bool {
         let left = (self.goal - q) * self.dir;
-        v > 0.0 && v * v / (2.0 * self.decel) >= left
+        // A hand in the gap drives the part on while the servo lags behind its command, and
+        // must be out of the gap before the part crosses its threshold: let go that much
+        // earlier (1 000 chains: 16 of 224 places after a carried opening started with the
+        // hand or block still on the drawer, released 2 steps before the crossing).
+        let driven = if self.in_gap {
+            v * SERVO_LAG_STEPS
+        } else {
+            0.0
+        };
+        v > 0.0 && v * v / (2.0 * self.decel) + driven >= left
     }
 
     /// How far a part let go at `v` per step coasts in the next `steps` steps.

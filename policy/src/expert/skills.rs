@@ -1,5 +1,5 @@
 //! The expert's skills, each a short sequence of waypoints added to a [`Planner`]: let go,
-//! grasp, lift, rotate, push, push into the drawer, place, stack, move the drawer or the
+//! grasp, lift, rotate, push into the drawer, place, stack, move the drawer or the
 //! door, press the button, flip the switch. Tasks (`tasks.rs`) compose them.
 
 use playtable_sim::math::euler_from_quat;
@@ -12,7 +12,8 @@ use super::{down, wrap_near};
 /// How far from its end (m) the door may rest and still leave a compartment open enough for
 /// a grasp: a finished push rests there exactly.
 const UNCOVERED: f32 = 0.02;
-
+/// Below this width (m) the fingers hold nothing between them.
+const EMPTY_FINGERS: f32 = 0.01;
 impl Planner<'_> {
     /// A block the hand touches.
     pub fn held_block(&self) -> Option<usize> {
@@ -52,6 +53,13 @@ impl Planner<'_> {
         let h = self.world.block_half_extents(i);
         let yaw = euler_from_quat(self.world.block_pose(i).rotation)[2];
         h[0] * yaw.cos().abs() + h[1] * yaw.sin().abs()
+    }
+
+    /// Half of block `i`'s extent along y, as it lies.
+    pub fn half_y(&self, i: usize) -> f32 {
+        let h = self.world.block_half_extents(i);
+        let yaw = euler_from_quat(self.world.block_pose(i).rotation)[2];
+        h[0] * yaw.sin().abs() + h[1] * yaw.cos().abs()
     }
 
     /// Gripper yaw that closes across block `i`'s 4 cm side, nearest to `reference`.
@@ -144,6 +152,14 @@ impl Planner<'_> {
         let carried = self.carried_block().is_some();
         let touching = !self.world.snapshot().robot_contacts.is_empty();
         if touching && !(keeps_block && carried) {
+            // Fingers closed on nothing against a block's side (a push counts mid-slide):
+            // opening there would kick the block on, as the fingers open along the push.
+            let empty = self.world.robot_obs()[6] < EMPTY_FINGERS;
+            if empty && self.held_block().is_some() {
+                let (p, r) = self.end_pose();
+                self.go(p + Vector::new(0.0, 0.0, 0.06), r, CLOSE, 0);
+                return;
+            }
             self.set_gripper(OPEN, 5);
             let (p, r) = self.end_pose();
             self.go(p + Vector::new(0.0, 0.0, 0.06), r, OPEN, 0);
@@ -195,38 +211,6 @@ impl Planner<'_> {
         self.go(
             at + Vector::new(0.0, 0.0, t.retreat_height),
             down(yaw + turn, 0.0),
-            OPEN,
-            30,
-        );
-    }
-
-    /// Move block `i` by the push distance along x in direction `sign`.
-    pub fn push(&mut self, i: usize, yaw: f32, sign: f32) {
-        let at = self.grasp(i, yaw);
-        let t = self.tuning;
-        // Carry it clear of the desk top and let it drop: the check passes when it lands,
-        // with the fingers already off it (sliding it along the top passed with the hand
-        // still closed on it, and a push_into_drawer after a push never started with a free
-        // block: 17 of 17 failed in 1000 chains).
-        let lifted = at + Vector::new(0.0, 0.0, t.drop);
-        self.go(lifted, down(yaw, 0.0), CLOSE, 1);
-        let to_x = at.x + sign * t.push_distance;
-        // Drift back only when the path passes the button: farther back, a block can end up
-        // touching the door's lower edge.
-        let b = self.frame("button_top");
-        let reach = 0.04 + 0.05;
-        let passes = at.x.min(to_x) - reach < b.x && b.x < at.x.max(to_x) + reach;
-        let y = if passes {
-            at.y.max(self.desk.lane_y + 0.01)
-        } else {
-            at.y
-        };
-        let to = Vector::new(to_x, y, lifted.z);
-        self.go(to, down(yaw, 0.0), CLOSE, 2);
-        self.set_gripper(OPEN, 3);
-        self.go(
-            to + Vector::new(0.0, 0.0, t.retreat_height),
-            down(yaw, 0.0),
             OPEN,
             30,
         );

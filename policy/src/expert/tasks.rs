@@ -53,8 +53,7 @@ impl Planner<'_> {
                 let Some(i) = self.block_index(block) else {
                     return;
                 };
-                let yaw = self.grasp_yaw(i, yaw0);
-                self.push(i, yaw, dx.signum());
+                self.push(i, *dx);
             }
             Check::PushIntoDrawer => {
                 // The block on the desk top is the one not in a compartment or the drawer.

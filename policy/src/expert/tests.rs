@@ -41,6 +41,15 @@ fn default_world() -> World {
 /// Plans with `skill` from the world as it is and follows the plan to its end as `Scripted`
 /// does (no replanning); the steps taken.
 fn follow(w: &mut World, skill: impl FnOnce(&mut Planner<'_>)) -> usize {
+    follow_watching(w, skill, |_| {})
+}
+
+/// `follow`, calling `watch` with the world after every step.
+fn follow_watching(
+    w: &mut World,
+    skill: impl FnOnce(&mut Planner<'_>),
+    mut watch: impl FnMut(&World),
+) -> usize {
     let mut s = Scripted::new();
     s.from = (
         w.robot.target_position,
@@ -56,7 +65,7 @@ fn follow(w: &mut World, skill: impl FnOnce(&mut Planner<'_>)) -> usize {
     assert!(!s.plan.is_empty(), "the skill planned nothing");
     s.planned = true;
     s.replans = s.tuning.max_replans;
-    s.last_parts = [w.scene_obs()[0], w.scene_obs()[1]];
+    s.last_scene = w.scene_obs().to_vec();
     let mut steps = 0;
     while s.index < s.plan.len() {
         let robot = w.robot_obs();
@@ -69,6 +78,7 @@ fn follow(w: &mut World, skill: impl FnOnce(&mut Planner<'_>)) -> usize {
         };
         let a = s.step(&obs, "");
         w.step(&a);
+        watch(w);
         steps += 1;
         assert!(steps < 1000, "the plan did not end");
     }
@@ -109,11 +119,14 @@ fn a_release_waits_until_the_part_would_coast_past_its_goal() {
         decel: 0.001,
         retreat: Vector::ZERO,
         along: Vector::NEG_Y,
-        in_gap: true,
+        in_gap: false,
     };
     // 2 cm left at 5 mm/step coasts 12.5 mm: not yet; at 7 mm/step 24.5 mm: let go.
     assert!(!r.coasts_past(0.08, 0.005));
     assert!(r.coasts_past(0.08, 0.007));
+    // A hand in the gap lets go two steps' drive (10 mm) earlier: 22.5 mm at 5 mm/step.
+    let gap = Release { in_gap: true, ..r };
+    assert!(gap.coasts_past(0.08, 0.005) && !gap.coasts_past(0.08, 0.003));
     // Moving away from the goal never coasts there.
     assert!(!r.coasts_past(0.08, -0.01));
     // Let go at 5 mm/step it coasts 4 + 3 + 2 + 1 mm in the next 4 steps, and no further.
@@ -184,16 +197,71 @@ fn rotate_turns_the_block_and_lets_go() {
     assert!(done("rotate_red_block_left", &start, &w.snapshot()));
 }
 
-#[test]
-fn push_moves_the_block_along_x() {
+/// `default_world` with the red block moved to (x, y) on the desk top, square to the axes.
+fn red_at(x: f32, y: f32) -> World {
     let mut w = default_world();
+    let robot = w.robot_obs();
+    let mut scene = w.scene_obs();
+    scene[6] = x;
+    scene[7] = y;
+    scene[9..12].copy_from_slice(&[0.0, 0.0, 0.0]);
+    w.reset_from_obs(&robot, &scene).unwrap();
+    w
+}
+
+/// Follows `push` on block 0 by `dx`; the highest the block's centre rose above where it
+/// started (m).
+fn push_watching_height(w: &mut World, dx: f32) -> f32 {
+    let z0 = block_z(w, 0);
+    let mut rose = 0.0f32;
+    follow_watching(
+        w,
+        |p| p.push(0, dx),
+        |w| rose = rose.max(block_z(w, 0) - z0),
+    );
+    rose
+}
+
+#[test]
+fn a_push_slides_the_block_along_the_desk_both_ways() {
+    for (dx, task) in [(-0.1, "push_red_block_left"), (0.1, "push_red_block_right")] {
+        let mut w = red_at(0.15, -0.12);
+        let start = w.snapshot();
+        let z0 = block_z(&w, 0);
+        let (mut rose, mut touched_when_done) = (0.0f32, None);
+        follow_watching(
+            &mut w,
+            |p| p.push(0, dx),
+            |w| {
+                rose = rose.max(block_z(w, 0) - z0);
+                if touched_when_done.is_none() && done(task, &start, &w.snapshot()) {
+                    touched_when_done = Some(touches(w, 0));
+                }
+            },
+        );
+        // A push, not a carry: the block never leaves the desk top (issue #16 item 7).
+        assert!(rose < 0.002, "{task}: the block rose {rose:.4} m");
+        assert!(done(task, &start, &w.snapshot()), "{task}");
+        // It slides over the threshold by itself: the next subtask starts with it free.
+        assert_eq!(touched_when_done, Some(false), "{task}");
+    }
+}
+
+#[test]
+fn a_push_toward_the_buttons_pad_goes_behind_it() {
+    // From the table slot nearest the button, a 10 cm push left meets the button's pad: the
+    // first plan slides the block back into the room behind the pad, the second pushes it
+    // left along there; it slides all the way.
+    let mut w = red_at(0.05, -0.12);
     let start = w.snapshot();
-    let x0 = w.block_pose(0).translation.x;
-    follow(&mut w, |p| {
-        let yaw = p.grasp_yaw(0, Planner::tcp_yaw(p.world));
-        p.push(0, yaw, -1.0);
-    });
-    assert!(w.block_pose(0).translation.x < x0 - 0.05);
+    let d = DeskGeometry::of(&w).unwrap();
+    let pad = d.top_obstacles[0];
+    let first = push_watching_height(&mut w, -0.1);
+    let p = w.block_pose(0).translation;
+    assert!(p.y - 0.02 > pad.max[1], "not behind the pad: {p:?}");
+    assert!(!done("push_red_block_left", &start, &w.snapshot()));
+    let second = push_watching_height(&mut w, -0.1);
+    assert!(first.max(second) < 0.002, "rose {first:.4} / {second:.4} m");
     assert!(done("push_red_block_left", &start, &w.snapshot()));
 }
 
@@ -317,6 +385,18 @@ fn the_desk_geometry_is_measured_from_the_scene() {
     );
     assert!(close(d.door_half_width, 0.141) && close(d.drawer_inside_half_y, 0.0975));
     assert!(close(d.drawer_free_x, 0.08) && close(d.drawer_drop_y, -0.27));
+    // Standing on the desk top: the button's 8 cm pad, nothing else; the door plate's lower
+    // edge comes down to the top 5 mm in front of its back edge.
+    assert_eq!(d.top_obstacles.len(), 1, "{d:?}");
+    let pad = d.top_obstacles[0];
+    assert!(
+        close(pad.min[0], -0.16) && close(pad.max[1], -0.08),
+        "{pad:?}"
+    );
+    assert!(
+        close(d.top_z, 0.44) && close(d.door_plate_y, -0.005),
+        "{d:?}"
+    );
     // The same desk 2 cm nearer the robot and 2 cm to the right: the fixed shapes move with it.
     let (file, text) = playtable_sim::bundled::scene("D").unwrap();
     let text = text.replacen("[desk]\n", "[desk]\nposition = [0.02, -0.02, 0.0]\n", 1);

@@ -20,11 +20,12 @@ pub struct ExpertTuning {
     pub lift_height: f32,
     /// How high the hand backs off after letting go, m (default 0.10).
     pub retreat_height: f32,
-    /// How high above its resting height a rotated or pushed block is let go, m (default
-    /// 0.02): the check passes when it lands, with the fingers already off it.
+    /// How high above its resting height a rotated block is let go, m (default 0.02): the
+    /// check passes when it lands, with the fingers already off it.
     pub drop: f32,
-    /// How far a push moves a block along x, m (default 0.125; the check wants 0.05 and the
-    /// block keeps a few mm of it only).
+    /// How far a push slides a block along x, m (default 0.125; the check wants 0.1). A push
+    /// that would meet something standing on the desk top stops short of it when that is
+    /// still far enough.
     pub push_distance: f32,
     /// How far a rotation turns the wrist, rad (default 1.45; the check wants 60°).
     pub rotate_turn: f32,
@@ -42,6 +43,10 @@ pub struct ExpertTuning {
     /// The drawer's (4 N on 4.2 kg: measured 0.00105 m/step²), taken a little higher so the
     /// hand lets go a little later (default 0.0013).
     pub drawer_decel: f32,
+    /// A block's deceleration sliding on the desk when the hand stops pushing it, m per
+    /// control step² (default 0.005: measured 0.0046, a block let go at 6.8 mm/step coasting
+    /// 5 mm; taken a little higher so the hand stops a little later).
+    pub block_decel: f32,
     /// Fresh plans per subtask after the first one ran out without success (a missed grasp,
     /// a block that slid; default 3).
     pub max_replans: u32,
@@ -65,6 +70,7 @@ impl Default for ExpertTuning {
             release_margin: 0.005,
             door_decel: 0.003,
             drawer_decel: 0.0013,
+            block_decel: 0.005,
             max_replans: 3,
         }
     }
