@@ -93,8 +93,10 @@
   </joint>
   <link name="panda_hand">
     <inertial><origin xyz="0 0 0.03" rpy="0 0 0"/><mass value="0.81"/><inertia ixx="0.00324" ixy="0" ixz="0" iyy="0.00324" iyz="0" izz="0.00324"/></inertial>
-    <visual><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><box size="0.05 0.2 0.05"/></geometry><material name="white"/></visual>
-    <collision><origin xyz="0 0 0.03" rpy="0 0 0"/><geometry><box size="0.05 0.2 0.05"/></geometry></collision>
+    <visual><origin xyz="0 0 0.0225" rpy="0 0 0"/><geometry><box size="0.05 0.2 0.035"/></geometry><material name="white"/></visual>
+    <collision><origin xyz="0 0 0.0225" rpy="0 0 0"/><geometry><box size="0.05 0.2 0.035"/></geometry></collision>
+    <visual><origin xyz="0 0 0.0475" rpy="0 0 0"/><geometry><box size="0.038 0.2 0.015"/></geometry><material name="white"/></visual>
+    <collision><origin xyz="0 0 0.0475" rpy="0 0 0"/><geometry><box size="0.038 0.2 0.015"/></geometry></collision>
   </link>
   <joint name="panda_hand_joint" type="fixed">
     <parent link="panda_link8"/><child link="panda_hand"/>

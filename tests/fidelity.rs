@@ -146,6 +146,9 @@ fn check(stream: &str, bound: Bound) -> Worst {
 /// The streams, each with the part it moves (`scene_obs` index) and its bound today.
 const STREAMS: [(&str, Bound); 10] = [
     ("trans_x", ISSUE),
+    // Within 0.1 mm of CALVIN except two steps (56 and 176 of 240): there pybullet's IK starts
+    // within its 1e-4 m residual (9.7e-5) and stops after one iteration, ours starts 4 µm
+    // further (1.01e-4) and runs them all; CALVIN's TCP jumps 4.6 mm for that one step.
     (
         "rot_z",
         Bound {
@@ -153,64 +156,43 @@ const STREAMS: [(&str, Bound); 10] = [
             ..ISSUE
         },
     ),
-    (
-        "gripper",
-        Bound {
-            gripper_mm: 3.5,
-            ..ISSUE
-        },
-    ),
-    (
-        "step_x",
-        Bound {
-            tcp_mm: Some(9.0),
-            ..ISSUE
-        },
-    ),
-    (
-        "random_smooth",
-        Bound {
-            gripper_mm: 3.5,
-            ..ISSUE
-        },
-    ),
-    (
-        "abs",
-        Bound {
-            tcp_mm: Some(9.0),
-            ..ISSUE
-        },
-    ),
+    ("gripper", ISSUE),
+    ("step_x", ISSUE),
+    ("random_smooth", ISSUE),
+    ("abs", ISSUE),
     (
         "drawer",
         Bound {
             tcp_mm: None,
-            gripper_mm: 3.5,
             part: Some((1, PART_MM)),
+            ..ISSUE
         },
     ),
     (
         "door",
         Bound {
             tcp_mm: None,
-            gripper_mm: 3.5,
             part: Some((0, 8.5)),
+            ..ISSUE
         },
     ),
     (
         "button",
         Bound {
             tcp_mm: None,
-            gripper_mm: 3.5,
+            // CALVIN's button travels 1 cm past its 2 cm limit under the fingers (pybullet's
+            // joint limits give way to the arm's 200 N·m; measured 0.0298 against the
+            // limit 0.020); rapier's limit holds at 0.020.
             part: Some((2, 11.0)),
+            ..ISSUE
         },
     ),
     (
         "switch",
         Bound {
             tcp_mm: None,
-            gripper_mm: 9.5,
-            part: Some((3, 62.0)),
+            part: Some((3, PART_MM)),
+            ..ISSUE
         },
     ),
 ];
@@ -269,6 +251,7 @@ fn button() {
 fn switch() {
     let w = run("switch");
     assert_eq!(w.calvin_bulb, 1.0, "CALVIN's push turns the bulb on");
+    assert_eq!(w.bulb, 1.0, "playtable's push leaves the bulb on too");
 }
 
 /// Every stream at #16's own tolerances and the switch push ending with the bulb on: what

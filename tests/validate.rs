@@ -119,6 +119,14 @@ fn every_documented_problem_is_found_and_located() {
             ),
         ),
         (
+            "iterations",
+            format!("{BASE}\n[robot.control]\nik_max_iterations = 5000\n"),
+            format!(
+                "iterations.toml:{}:1: field `robot.control.ik_max_iterations`: expected at most 1000 iterations per control step, got 5000",
+                BASE.lines().count() + 3
+            ),
+        ),
+        (
             "inside",
             BASE.replacen("table = [[0.0500000896, -0.120000177, 0.459990009]", "table = [[0.05, -0.12, 0.30]", 1),
             format!("inside.toml:{eval_table}:1: field `eval.table[0]`: a block at [0.05, -0.12, 0.3] is inside the desk (link `base_link`)"),

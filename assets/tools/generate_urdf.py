@@ -127,7 +127,16 @@ def panda():
                    (0, 0, 1), (lower[i], upper[i], effort[i], velocity[i]))
     s += link("panda_link8")
     s += joint("panda_joint8", "fixed", "panda_link7", "panda_link8", (0, 0, 0.107))
-    hand = [("box", (0.05, 0.2, 0.05), (0, 0, 0.03), (0, 0, 0))]
+    # The hand narrows toward the fingers as the real one does (CALVIN's collision mesh: 20 cm
+    # along y, 5 cm thick along x down to hand z 0.04, 3.8 cm below, where the fingers leave
+    # it): one 5 cm box down to 0.055, 6 mm a side too thick at the bottom, caught the
+    # switch's bar on the way back from a push and pulled it off again (fixture `switch`).
+    # The mesh goes on to 0.066 around the finger roots; that last centimetre is left out, as
+    # before: with it the hand's end met the housing beside the right compartment in lifts of
+    # the long block lying across x there (0 of 3, it stops 1 mm short of the shift that
+    # clears it). Above z 0.005 the arm's last link stands in for the mesh's wider top.
+    hand = [("box", (0.05, 0.2, 0.035), (0, 0, 0.0225), (0, 0, 0)),
+            ("box", (0.038, 0.2, 0.015), (0, 0, 0.0475), (0, 0, 0))]
     s += link("panda_hand", shapes(hand, "white"), 0.81, com=(0, 0, 0.03))
     s += joint("panda_hand_joint", "fixed", "panda_link8", "panda_hand", (0, 0, 0), (0, 0, -pi / 4))
     # Longer fingers: each a bar from the finger joint (hand z 0.0584) down past the TCP (hand z

@@ -38,15 +38,19 @@ pub struct Robot {
     finger_last: (f32, f32),
     /// The rest pose the IK's null space pulls toward (the scene's neutral joints).
     rest: [f32; 7],
+    /// The TCP pose before the last physics step: what CALVIN's `robot_obs` reports.
+    observed_tcp: TcpPose,
     ik_scratch: DVector,
 }
 
-/// The IK's damping (λ in the damped pseudo-inverse).
-const IK_DAMPING: f32 = 0.05;
-/// Iterations per solve at most (each a forward-kinematics pass and a 6x6 inverse).
-const IK_MAX_ITERS: usize = 30;
-/// The IK stops once the hand is this close to the target (m, and rad).
-const IK_EPSILON: f32 = 1.0e-5;
+/// The largest change of any joint in one IK step (rad): BussIK's `MaxAngleDLS`, 45°.
+const IK_MAX_STEP: f32 = std::f32::consts::FRAC_PI_4;
+/// How far past its setpoint the closing fingers' spring carries them in one physics step,
+/// as a factor of the setpoint's lead (measured on the fixture `gripper`: given the servo's
+/// motion as the lead, free fingers closed by 0.889 of the error per physics step where
+/// CALVIN's servo closes 0.9, widths 31.3, 12.2, 4.8 mm against 34.4, 14.8, 6.4). The lead
+/// is divided by it, so they move what the servo moves.
+const SPRING_OVERSHOOT: f32 = 1.107;
 
 /// A TCP pose in world coordinates.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -143,6 +147,10 @@ impl Robot {
             finger_target: (0.0, 0.0),
             finger_last: (0.0, 0.0),
             rest,
+            observed_tcp: TcpPose {
+                position: Vector::ZERO,
+                rotation: Rotation::IDENTITY,
+            },
             ik_scratch: DVector::zeros(ndofs),
         };
         // Finger 2 only follows; its own motor stays off.
@@ -181,6 +189,16 @@ impl Robot {
         }
     }
 
+    /// The TCP pose `robot_obs` reports: where the TCP was before the last physics step, as
+    /// CALVIN's observation reads pybullet's cached link state (`getLinkState` without
+    /// forward kinematics), which the last `stepSimulation` of a control step leaves one
+    /// physics step behind the joints. Measured in CALVIN on the fixture `step_x`: its
+    /// reported TCP is the forward kinematics of the joints after the 7th of the 8 physics
+    /// steps to 0.00 mm, 0.9-1.7 mm behind where the joints have it at a constant +1 x.
+    pub fn observed_tcp(&self) -> TcpPose {
+        self.observed_tcp
+    }
+
     /// Teleports the arm and fingers, resets the controller target to the measured TCP.
     pub fn reset(
         &mut self,
@@ -198,6 +216,7 @@ impl Robot {
         self.apply_gripper(gripper_action);
         self.finger_last = (width / 2.0, 0.0);
         let tcp = self.tcp(world);
+        self.observed_tcp = tcp;
         self.target_position = tcp.position;
         self.target_euler = euler_from_quat(tcp.rotation);
     }
@@ -249,25 +268,22 @@ impl Robot {
         self.apply_gripper(action.gripper());
     }
 
-    /// Damped-least-squares IK of the hand for a TCP target, from the measured joints, with
-    /// CALVIN's null-space pull toward the rest pose (spec 2.6: pybullet's null-space variant
-    /// with the neutral joints as rest poses), clipped to the controller's joint limits.
+    /// CALVIN's IK: pybullet's `calculateInverseKinematics` with rest poses, as CALVIN calls it
+    /// (spec 2.6; bullet3's `IKTrajectoryHelper` and BussIK's `CalcDeltaThetasDLSwithNullspace`,
+    /// re-implemented): from the measured joints, up to `ik_max_iterations` damped-least-squares
+    /// steps on the TCP's position and orientation error, each with the null-space pull
+    /// `ik_rest_gain · (rest − q)` added through `I − J⁺J`, each step scaled to at most 45° per
+    /// joint, stopping once the TCP was within `ik_residual` of the target before a step;
+    /// clipped to the controller's joint limits.
     ///
-    /// Without the pull the redundant arm drifts along its self-motion over a chain: measured on
-    /// D's 1000 expert chains, an arm that had pushed a block at the desk's far right ended with
-    /// joint 1 at -2.4 rad and joint 2 at -1.0 (neutral -1.2 and +1.0), elbow at its limit, and
-    /// could no longer hold the hand at travel height.
+    /// The damping is heavy (λ = 0.6) and the pull goes in on every iteration, so the solution
+    /// does not reach the target: it stops short by a few millimetres while the target moves
+    /// (CALVIN's TCP under a constant +1 x action advances 9.8 mm in the first step, not the
+    /// servo's 11.4 mm) and rests about 1.7 mm short of a still target after a 20 cm move
+    /// (the fixture `step_x`). Checked against pybullet 3.2.7 itself on that stream: the TCP of
+    /// this solution is within 0.07 mm of pybullet's.
     fn solve_ik(&mut self, world: &PhysicsWorld, position: Vector, rotation: Rotation) -> [f32; 7] {
-        let world_from_tcp = Pose::from_parts(position, rotation);
-        let mut world_from_hand = world_from_tcp * self.hand_from_tcp.inverse();
-        // The angular error below is the target-times-inverse quaternion's scaled axis, which
-        // goes the long way round when the two quaternions lie in opposite hemispheres
-        // (measured: a 1.5 cm move flipped the wrist by 1.5 rad). Pick the target's sign
-        // nearest the hand.
-        let current = world.bodies[self.hand_body].position().rotation;
-        if world_from_hand.rotation.dot(current) < 0.0 {
-            world_from_hand.rotation = -world_from_hand.rotation;
-        }
+        let c = &self.control;
         let (mb, _) = world.multibody_joints.get(self.arm[0]).expect("arm joint");
         let ndofs = mb.ndofs();
         if self.ik_scratch.len() != ndofs {
@@ -280,11 +296,16 @@ impl Robot {
             mb.link(link).expect("arm link").assembly_id()
         });
         let branch = mb.kinematic_branch(self.hand_link_id);
+        // rapier's Jacobian moves the hand body's centre of mass; pybullet's, the TCP.
+        let local_com = world.bodies[self.hand_body]
+            .mass_properties()
+            .local_mprops
+            .local_com;
         let mut jacobian = Jacobian::zeros(ndofs);
         let mut pull = DVector::zeros(ndofs);
-        let damping2 = IK_DAMPING * IK_DAMPING;
-        for iteration in 0..IK_MAX_ITERS {
-            let pose = mb.forward_kinematics_single_branch(
+        let damping2 = c.ik_damping * c.ik_damping;
+        for _ in 0..c.ik_max_iterations {
+            let hand = mb.forward_kinematics_single_branch(
                 &world.bodies,
                 &branch,
                 Some(self.ik_scratch.as_slice()),
@@ -292,37 +313,50 @@ impl Robot {
             );
             // Only the arm moves: the branch holds nothing else, but keep the fingers' columns
             // out whatever the URDF's order.
-            for c in 0..ndofs {
-                if !ids.contains(&c) {
-                    jacobian.column_mut(c).fill(0.0);
+            for col in 0..ndofs {
+                if !ids.contains(&col) {
+                    jacobian.column_mut(col).fill(0.0);
                 }
             }
-            let lin = world_from_hand.translation - pose.translation;
-            let ang = (world_from_hand.rotation * pose.rotation.inverse()).to_scaled_axis();
+            let tcp = hand * self.hand_from_tcp;
+            // v_tcp = v_com + ω × r = v_com + [r]ₓᵀ ω, r from the centre of mass to the TCP.
+            let r = tcp.translation - hand * local_com;
+            let r_cross_tr = na::Matrix3::new(0.0, r.z, -r.y, -r.z, 0.0, r.x, r.y, -r.x, 0.0);
+            let angular = jacobian.fixed_rows::<3>(3).into_owned();
+            let mut linear = jacobian.fixed_rows_mut::<3>(0);
+            linear += r_cross_tr * angular;
+            let lin = position - tcp.translation;
+            let residual = lin.length();
+            // pybullet wraps the error angle into (-π, π]: the same as taking the target's
+            // sign nearest the TCP's.
+            let target = if rotation.dot(tcp.rotation) < 0.0 {
+                -rotation
+            } else {
+                rotation
+            };
+            let ang = (target * tcp.rotation.inverse()).to_scaled_axis();
             let error = na::Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z);
-            // The pull goes in once, on the first iteration, and the rest solve the task
-            // alone: pulled on every iteration, the damped projection leaks into the hand's
-            // pose (measured: 0.13 rad of yaw error holding the drawer handle).
-            if iteration > 0 && lin.length() <= IK_EPSILON && ang.length() <= IK_EPSILON {
-                break;
-            }
             pull.fill(0.0);
-            if iteration == 0 {
-                for (k, &id) in ids.iter().enumerate() {
-                    pull[id] = self.control.ik_rest_gain * (self.rest[k] - q0[k]);
-                }
+            for (k, &id) in ids.iter().enumerate() {
+                pull[id] = c.ik_rest_gain * (self.rest[k] - (q0[k] + self.ik_scratch[id]));
             }
-            // dq = J⁺ e + (I - J⁺J) z = J⁺ (e - J z) + z, with the damped pseudo-inverse
+            // dq = J⁺ e + (I − J⁺J) z = J⁺ (e − J z) + z, with the damped pseudo-inverse
             // J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹.
             let jjt = &jacobian * jacobian.transpose() + na::Matrix6::identity() * damping2;
             let inv = jjt.try_inverse().unwrap_or_else(na::Matrix6::identity);
-            let rhs = inv * (error - &jacobian * &pull);
-            self.ik_scratch += jacobian.transpose() * rhs + &pull;
+            let mut step = jacobian.transpose() * (inv * (error - &jacobian * &pull)) + &pull;
+            let largest = step.amax();
+            if largest > IK_MAX_STEP {
+                step *= IK_MAX_STEP / largest;
+            }
+            self.ik_scratch += step;
+            if residual <= c.ik_residual {
+                break;
+            }
         }
         let mut q = q0;
         for (k, &id) in ids.iter().enumerate() {
-            q[k] = (q0[k] + self.ik_scratch[id])
-                .clamp(self.control.ik_lower[k], self.control.ik_upper[k]);
+            q[k] = (q0[k] + self.ik_scratch[id]).clamp(c.ik_lower[k], c.ik_upper[k]);
         }
         q
     }
@@ -347,8 +381,10 @@ impl Robot {
     /// speed cap, with at most its force. Called before every physics substep, so the arm
     /// and the gripper approach their targets over several control steps as CALVIN's do
     /// (fixture `step_x`: 9.8, 15.1, 17.5 mm per step under a constant action; `gripper`:
-    /// 34.4, 14.8, 6.4 mm closing) instead of in one.
+    /// 34.4, 14.8, 6.4 mm closing) instead of in one. Records the TCP first: the pose
+    /// [`Robot::observed_tcp`] reports once the step is taken.
     pub fn servo(&mut self, world: &mut PhysicsWorld, dt: f32) {
+        self.observed_tcp = self.tcp(world);
         let c = &self.control;
         let arm_cap = c.arm_max_velocity;
         for (h, target) in self.arm.iter().zip(self.arm_target) {
@@ -396,7 +432,9 @@ impl Robot {
         let lead = if blocked {
             error
         } else {
+            // The motion the servo would make this step, less the spring's overshoot.
             (c.servo_gain * error).clamp(-c.finger_max_velocity * dt, c.finger_max_velocity * dt)
+                / SPRING_OVERSHOOT
         };
         self.finger_last = (position, lead);
         // Force-based, so the squeeze force is the motor force limit whatever the finger mass.

@@ -155,8 +155,17 @@ pub struct RobotControl {
     /// Upper arm joint limits the IK output is clipped to.
     pub ik_upper: [f32; 7],
     /// Share of the way toward the neutral joints the IK's null-space pull asks for on each
-    /// control step (CALVIN's IK pulls toward them as pybullet's rest poses); 0 turns it off.
+    /// of its iterations (pybullet's `stayCloseToZeroGain`, 0.001: CALVIN passes the neutral
+    /// joints as rest poses); 0 turns it off.
     pub ik_rest_gain: f32,
+    /// The IK's damping λ (pybullet's BussIK default, 0.6): each iteration closes only part
+    /// of the error, so the solution stops short of a moving target, as CALVIN's does.
+    pub ik_damping: f32,
+    /// Iterations per IK solve at most (pybullet's default, 20).
+    pub ik_max_iterations: u32,
+    /// The IK stops once the TCP is this close to the target before a step (m; pybullet's
+    /// default residual threshold, 1e-4).
+    pub ik_residual: f32,
     /// Metres per unit of a relative position action.
     pub max_rel_pos: f32,
     /// Radians per unit of a relative orientation action.
@@ -197,7 +206,10 @@ impl Default for RobotControl {
                 -2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973,
             ],
             ik_upper: [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
-            ik_rest_gain: 0.1,
+            ik_rest_gain: 0.001,
+            ik_damping: 0.6,
+            ik_max_iterations: 20,
+            ik_residual: 1.0e-4,
             max_rel_pos: 0.02,
             max_rel_orn: 0.05,
             servo_gain: 0.1,

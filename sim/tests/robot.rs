@@ -127,18 +127,24 @@ fn tour(gain: f32) -> (f32, f32) {
 
 #[test]
 fn the_ik_keeps_the_arm_near_neutral_over_long_moves() {
-    let (with, miss) = tour(0.1);
+    let calvin = playtable_sim::scene::RobotControl::default().ik_rest_gain;
+    let (with, miss) = tour(calvin);
     let (without, miss0) = tour(0.0);
     eprintln!(
         "off neutral after the tour: {with} rad with the pull (hand {miss} m from its start), \
          {without} without ({miss0} m)"
     );
-    // Both bring the hand back; only the pull brings the arm back (measured 0.006 vs 0.83 rad).
+    // Both bring the hand back; the pull (pybullet's, 0.001 of the way per IK iteration)
+    // brings the arm most of the way back: measured 0.28 rad off neutral against 0.88
+    // without it.
     assert!(
         miss < 2e-3 && miss0 < 2e-3,
         "hand ended {miss} / {miss0} m off"
     );
-    assert!(with < 0.05, "the arm ended {with} rad from neutral");
+    assert!(
+        with < 0.5 * without,
+        "the arm ended {with} rad from neutral with the pull, {without} without"
+    );
     assert!(
         without > 0.3,
         "without the pull the arm ended only {without} rad off"

@@ -89,7 +89,17 @@ impl Planner<'_> {
         if under_roof && x_extent < open - 0.012 {
             return FRAC_PI_2;
         }
-        let goal = if under_roof { FRAC_PI_2 } else { reference };
+        // In the drawer the fingers open along x too, where its side walls leave room
+        // (`DeskGeometry::drawer_free_x`): along y they open toward the front wall and the
+        // desk top's front face, 14 cm apart in a drawer open 0.165 m, and a finger landing on
+        // the wall's top pushed the drawer shut (3 of 21 lifts from the drawer on CALVIN's
+        // list, entries 149, 169, 513).
+        let in_drawer = world.block_pose(i).translation.z < self.desk.desk_top_z;
+        let goal = if under_roof || in_drawer {
+            FRAC_PI_2
+        } else {
+            reference
+        };
         let off = |a: f32| (wrap_near(a, goal, PI) - goal).abs();
         let best = candidates
             .into_iter()

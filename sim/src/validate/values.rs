@@ -3,6 +3,10 @@
 
 use crate::scene::*;
 
+/// IK iterations per control step at most: more would stall every step, never converge
+/// further (pybullet's default is 20).
+const MAX_IK_ITERATIONS: u32 = 1000;
+
 impl Scene {
     /// Every number of the scene with the magnitude it may have: (field, values, limit, what).
     /// Huge or non-finite values turn into NaN inside the physics, so they are refused here.
@@ -66,7 +70,19 @@ impl Scene {
                 "robot.control.ik_rest_gain".into(),
                 vec![c.ik_rest_gain],
                 1.0,
-                "a share per control step",
+                "a share per iteration",
+            ),
+            (
+                "robot.control.ik_damping".into(),
+                vec![c.ik_damping],
+                HIGH,
+                "a damping",
+            ),
+            (
+                "robot.control.ik_residual".into(),
+                vec![c.ik_residual],
+                1.0,
+                "metres",
             ),
             (
                 "robot.control.max_rel_pos".into(),
@@ -425,6 +441,15 @@ impl Scene {
             bad(
                 "robot.control.arm_joints",
                 format!("expected 7 joint names, got {}", c.arm_joints.len()),
+            );
+        }
+        if c.ik_max_iterations > MAX_IK_ITERATIONS {
+            bad(
+                "robot.control.ik_max_iterations",
+                format!(
+                    "expected at most {MAX_IK_ITERATIONS} iterations per control step, got {}",
+                    c.ik_max_iterations
+                ),
             );
         }
         for i in 0..7 {

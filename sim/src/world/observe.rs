@@ -15,9 +15,10 @@ impl World {
         .map(|h| joints::position(m, h))
     }
 
-    /// CALVIN's `robot_obs` (spec 3.1).
+    /// CALVIN's `robot_obs` (spec 3.1); the TCP fields as CALVIN reports them, from before
+    /// the last physics step ([`Robot::observed_tcp`]).
     pub fn robot_obs(&self) -> [f32; ROBOT_OBS_LEN] {
-        let tcp = self.robot.tcp(&self.phys);
+        let tcp = self.robot.observed_tcp();
         let e = euler_from_quat(tcp.rotation);
         let q = self.robot.joint_positions(&self.phys);
         let mut o = [0.0; ROBOT_OBS_LEN];
