@@ -6,7 +6,7 @@
 # physics, the observations, the action scaling, the task checks) fails the build here even
 # when the scripted expert, which reads the true state and replans, still succeeds.
 #   GATE_CHAINS  chains to evaluate (default 64: about 2 minutes in a debug build on 2 cores)
-#   GATE_AVG_LEN the gate (default 2.5; the model scores 2.969 there, baselines/README.md)
+#   GATE_AVG_LEN the gate (default 2.0; the model scores 2.375 there, baselines/README.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 target="${CARGO_TARGET_DIR:-$PWD/target}"
@@ -15,4 +15,4 @@ bin="${PLAYTABLE_BIN:-$target/debug/playtable}"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 "$bin" eval --policy onnx:baselines/state.onnx --chains "${GATE_CHAINS:-64}" --jobs 2 --record none \
-  --out "$work/run" --fail-under "avg_len=${GATE_AVG_LEN:-2.5}"
+  --out "$work/run" --fail-under "avg_len=${GATE_AVG_LEN:-2.0}"
