@@ -50,8 +50,30 @@
     <collision><origin xyz="0.392 0.13 0.499282" rpy="0 0 0"/><geometry><box size="0.096 0.06 0.158564"/></geometry></collision>
     <visual><origin xyz="0.392 0.14425 0.524" rpy="0 0 0"/><geometry><box size="0.096 0.0315 0.208"/></geometry><material name="wood"/></visual>
     <collision><origin xyz="0.392 0.14425 0.524" rpy="0 0 0"/><geometry><box size="0.096 0.0315 0.208"/></geometry></collision>
-    <visual><origin xyz="0.28 -0.12 0.45" rpy="0 0 0"/><geometry><box size="0.08 0.08 0.02"/></geometry><material name="wood"/></visual>
-    <collision><origin xyz="0.28 -0.12 0.45" rpy="0 0 0"/><geometry><box size="0.08 0.08 0.02"/></geometry></collision>
+    <visual><origin xyz="0.312655 -0.11125 0.45" rpy="0 0 0.261799"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.312655 -0.11125 0.45" rpy="0 0 0.261799"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry></collision>
+    <visual><origin xyz="0.303905 -0.0960946 0.45" rpy="0 0 0.785398"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.303905 -0.0960946 0.45" rpy="0 0 0.785398"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry></collision>
+    <visual><origin xyz="0.28875 -0.0873446 0.45" rpy="0 0 1.309"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.28875 -0.0873446 0.45" rpy="0 0 1.309"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry></collision>
+    <visual><origin xyz="0.27125 -0.0873446 0.45" rpy="0 0 1.8326"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.27125 -0.0873446 0.45" rpy="0 0 1.8326"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry></collision>
+    <visual><origin xyz="0.256095 -0.0960946 0.45" rpy="0 0 2.35619"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.256095 -0.0960946 0.45" rpy="0 0 2.35619"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry></collision>
+    <visual><origin xyz="0.247345 -0.11125 0.45" rpy="0 0 2.87979"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.247345 -0.11125 0.45" rpy="0 0 2.87979"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry></collision>
+    <visual><origin xyz="0.247345 -0.12875 0.45" rpy="0 0 3.40339"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.247345 -0.12875 0.45" rpy="0 0 3.40339"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry></collision>
+    <visual><origin xyz="0.256095 -0.143905 0.45" rpy="0 0 3.92699"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.256095 -0.143905 0.45" rpy="0 0 3.92699"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry></collision>
+    <visual><origin xyz="0.27125 -0.152655 0.45" rpy="0 0 4.45059"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.27125 -0.152655 0.45" rpy="0 0 4.45059"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry></collision>
+    <visual><origin xyz="0.28875 -0.152655 0.45" rpy="0 0 4.97419"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.28875 -0.152655 0.45" rpy="0 0 4.97419"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry></collision>
+    <visual><origin xyz="0.303905 -0.143905 0.45" rpy="0 0 5.49779"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.303905 -0.143905 0.45" rpy="0 0 5.49779"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry></collision>
+    <visual><origin xyz="0.312655 -0.12875 0.45" rpy="0 0 6.02139"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry><material name="wood"/></visual>
+    <collision><origin xyz="0.312655 -0.12875 0.45" rpy="0 0 6.02139"/><geometry><box size="0.00965926 0.0207055 0.02"/></geometry></collision>
   </link>
   <link name="button_link">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.1538"/><inertia ixx="0.0006152" ixy="0" ixz="0" iyy="0.0006152" iyz="0" izz="0.0006152"/></inertial>

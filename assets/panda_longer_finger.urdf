@@ -106,14 +106,18 @@
     <inertial><origin xyz="0 0.006 0.05" rpy="0 0 0"/><mass value="0.1"/><inertia ixx="7.8963e-05" ixy="0" ixz="0" iyy="8.10963e-05" iyz="0" izz="4.53333e-06"/></inertial>
     <visual><origin xyz="0 0.006 0.023" rpy="0 0 0"/><geometry><box size="0.02 0.012 0.046"/></geometry><material name="dark"/></visual>
     <collision><origin xyz="0 0.006 0.023" rpy="0 0 0"/><geometry><box size="0.02 0.012 0.046"/></geometry></collision>
-    <visual><origin xyz="-0.005 0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="-0.005 0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
-    <visual><origin xyz="-0.005 0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="-0.005 0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
-    <visual><origin xyz="0.005 0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="0.005 0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
-    <visual><origin xyz="0.005 0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="0.005 0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
+    <visual><origin xyz="-0.005 0.003 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.0245"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="-0.005 0.003 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.0245"/></geometry></collision>
+    <visual><origin xyz="-0.005 0.003 0.0834" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.026"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="-0.005 0.003 0.0834" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.026"/></geometry></collision>
+    <visual><origin xyz="0.005 0.003 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.0245"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0.005 0.003 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.0245"/></geometry></collision>
+    <visual><origin xyz="0.005 0.003 0.0834" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.026"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0.005 0.003 0.0834" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.026"/></geometry></collision>
+    <visual><origin xyz="0 0.0191941 0.0169519" rpy="0.160303 0 0"/><geometry><box size="0.021 0.01 0.0359611"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0 0.0191941 0.0169519" rpy="0.160303 0 0"/><geometry><box size="0.021 0.01 0.0359611"/></geometry></collision>
+    <visual><origin xyz="0 0.0111001 0.0615315" rpy="0.259062 0 0"/><geometry><box size="0.021 0.006 0.0585539"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0 0.0111001 0.0615315" rpy="0.259062 0 0"/><geometry><box size="0.021 0.006 0.0585539"/></geometry></collision>
   </link>
   <joint name="panda_finger_joint1" type="prismatic">
     <parent link="panda_hand"/><child link="panda_leftfinger"/>
@@ -125,14 +129,18 @@
     <inertial><origin xyz="0 -0.006 0.05" rpy="0 0 0"/><mass value="0.1"/><inertia ixx="7.8963e-05" ixy="0" ixz="0" iyy="8.10963e-05" iyz="0" izz="4.53333e-06"/></inertial>
     <visual><origin xyz="0 -0.006 0.023" rpy="0 0 0"/><geometry><box size="0.02 0.012 0.046"/></geometry><material name="dark"/></visual>
     <collision><origin xyz="0 -0.006 0.023" rpy="0 0 0"/><geometry><box size="0.02 0.012 0.046"/></geometry></collision>
-    <visual><origin xyz="-0.005 -0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="-0.005 -0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
-    <visual><origin xyz="-0.005 -0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="-0.005 -0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
-    <visual><origin xyz="0.005 -0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="0.005 -0.006 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
-    <visual><origin xyz="0.005 -0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry><material name="dark"/></visual>
-    <collision><origin xyz="0.005 -0.006 0.0827" rpy="0 0 0"/><geometry><box size="0.0095 0.012 0.0245"/></geometry></collision>
+    <visual><origin xyz="-0.005 -0.003 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.0245"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="-0.005 -0.003 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.0245"/></geometry></collision>
+    <visual><origin xyz="-0.005 -0.003 0.0834" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.026"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="-0.005 -0.003 0.0834" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.026"/></geometry></collision>
+    <visual><origin xyz="0.005 -0.003 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.0245"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0.005 -0.003 0.0577" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.0245"/></geometry></collision>
+    <visual><origin xyz="0.005 -0.003 0.0834" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.026"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0.005 -0.003 0.0834" rpy="0 0 0"/><geometry><box size="0.0095 0.006 0.026"/></geometry></collision>
+    <visual><origin xyz="0 -0.0191941 0.0169519" rpy="-0.160303 0 0"/><geometry><box size="0.021 0.01 0.0359611"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0 -0.0191941 0.0169519" rpy="-0.160303 0 0"/><geometry><box size="0.021 0.01 0.0359611"/></geometry></collision>
+    <visual><origin xyz="0 -0.0111001 0.0615315" rpy="-0.259062 0 0"/><geometry><box size="0.021 0.006 0.0585539"/></geometry><material name="dark"/></visual>
+    <collision><origin xyz="0 -0.0111001 0.0615315" rpy="-0.259062 0 0"/><geometry><box size="0.021 0.006 0.0585539"/></geometry></collision>
   </link>
   <joint name="panda_finger_joint2" type="prismatic">
     <parent link="panda_hand"/><child link="panda_rightfinger"/>

@@ -6,7 +6,7 @@
 # physics, the observations, the action scaling, the task checks) fails the build here even
 # when the scripted expert, which reads the true state and replans, still succeeds.
 #   GATE_CHAINS  chains to evaluate (default 64: about 2 minutes in a debug build on 2 cores)
-#   GATE_AVG_LEN the gate (default 2.0; the model scores 2.375 there, baselines/README.md)
+#   GATE_AVG_LEN the gate (default 2.0; the model scores 2.438 there, baselines/README.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 target="${CARGO_TARGET_DIR:-$PWD/target}"

@@ -146,9 +146,8 @@ fn check(stream: &str, bound: Bound) -> Worst {
 /// The streams, each with the part it moves (`scene_obs` index) and its bound today.
 const STREAMS: [(&str, Bound); 10] = [
     ("trans_x", ISSUE),
-    // Within 0.1 mm of CALVIN except two steps (56 and 176 of 240): there pybullet's IK starts
-    // within its 1e-4 m residual (9.7e-5) and stops after one iteration, ours starts 4 µm
-    // further (1.01e-4) and runs them all; CALVIN's TCP jumps 4.6 mm for that one step.
+    // Held by its own test (`rot_z` below): 2 mm except on the steps of CALVIN's
+    // single-iteration IK events, here the bound of those steps.
     (
         "rot_z",
         Bound {
@@ -172,7 +171,7 @@ const STREAMS: [(&str, Bound); 10] = [
         "door",
         Bound {
             tcp_mm: None,
-            part: Some((0, 8.5)),
+            part: Some((0, PART_MM)),
             ..ISSUE
         },
     ),
@@ -180,10 +179,7 @@ const STREAMS: [(&str, Bound); 10] = [
         "button",
         Bound {
             tcp_mm: None,
-            // CALVIN's button travels 1 cm past its 2 cm limit under the fingers (pybullet's
-            // joint limits give way to the arm's 200 N·m; measured 0.0298 against the
-            // limit 0.020); rapier's limit holds at 0.020.
-            part: Some((2, 11.0)),
+            part: Some((2, PART_MM)),
             ..ISSUE
         },
     ),
@@ -207,9 +203,105 @@ fn trans_x() {
     run("trans_x");
 }
 
+/// The steps at whose start CALVIN's IK (pybullet's) finds the TCP within its residual of
+/// the target, and so takes a single damped step instead of up to 20: in CALVIN's run (its
+/// joints from the fixture through playtable's forward kinematics, which agrees with
+/// pybullet's to 1 µm) and in playtable's. `rot_z` only: it never moves the target position,
+/// so the target stays the reset TCP.
+fn rot_z_single_iteration_steps() -> (Vec<usize>, Vec<usize>) {
+    let reset = read_reset(&fixtures().join("reset_state6.json")).unwrap();
+    let actions = read_actions(&fixtures().join("rot_z").join("actions.jsonl")).unwrap();
+    let scene = Scene::load("D").unwrap();
+    let threshold = scene.robot.control.ik_residual;
+    let target =
+        rapier3d::math::Vector::new(reset.robot_obs[0], reset.robot_obs[1], reset.robot_obs[2]);
+    let mut world = World::new(&scene).unwrap();
+    world
+        .reset_from_obs(&reset.robot_obs, &reset.scene_obs)
+        .unwrap();
+    let mut fk = World::new(&scene).unwrap();
+    let reference = calvin("rot_z");
+    let (mut theirs, mut ours) = (Vec::new(), Vec::new());
+    for (step, action) in actions.iter().enumerate() {
+        let (_, v) = action.to_parts();
+        assert!(
+            v[0..3].iter().all(|x| *x == 0.0),
+            "rot_z moves the target position"
+        );
+        if (world.robot.tcp(&world.phys).position - target).length() <= threshold {
+            ours.push(step);
+        }
+        let (_, before, _) = reference
+            .iter()
+            .find(|(k, _, _)| *k == step as i64 - 1)
+            .unwrap();
+        fk.reset_from_obs(before, &reset.scene_obs).unwrap();
+        if (fk.robot.tcp(&fk.phys).position - target).length() <= threshold {
+            theirs.push(step);
+        }
+        world.step(action);
+    }
+    (theirs, ours)
+}
+
+/// `rot_z` is held to the issue's 2 mm at every step except where CALVIN's IK and playtable's
+/// take their single-iteration step one step apart. The IK takes it when the TCP starts
+/// within 1e-4 m of the target, a threshold on micrometres: both stacks do at steps 0, 95,
+/// 116, 215 and 236 alike, but at step 56 (and 176) their residuals (within 5%, 3-5 µm, of
+/// each other all along) sit on either side of it (CALVIN 9.66e-5, playtable 1.01e-4), so
+/// CALVIN jumps 4.6 mm for a step and playtable makes the same jump one step later. The test
+/// asserts the events are the same ones (each within a step of the other), 5 mm on the steps
+/// of the two that are a step apart and 2 mm on every other step.
 #[test]
 fn rot_z() {
-    run("rot_z");
+    let (theirs, ours) = rot_z_single_iteration_steps();
+    eprintln!("rot_z single-iteration IK steps: CALVIN {theirs:?}, playtable {ours:?}");
+    assert!(
+        !theirs.is_empty(),
+        "the stream crosses CALVIN's IK residual"
+    );
+    assert_eq!(theirs.len(), ours.len(), "the same number of events");
+    for (a, b) in theirs.iter().zip(&ours) {
+        assert!(a.abs_diff(*b) <= 1, "CALVIN's at {a}, playtable's at {b}");
+    }
+    // Where both take it on the same step they agree as on any other; where one is a step
+    // later, that step and the next differ by the jump.
+    let excused: Vec<usize> = theirs
+        .iter()
+        .zip(&ours)
+        .filter(|(a, b)| a != b)
+        .flat_map(|(&a, &b)| a.min(b)..=a.max(b) + 1)
+        .collect();
+    assert!(
+        excused.len() <= 6,
+        "at most two events a step apart: {excused:?}"
+    );
+    let reset = read_reset(&fixtures().join("reset_state6.json")).unwrap();
+    let actions = read_actions(&fixtures().join("rot_z").join("actions.jsonl")).unwrap();
+    let reference = calvin("rot_z");
+    let mut world = World::new(&Scene::load("D").unwrap()).unwrap();
+    world
+        .reset_from_obs(&reset.robot_obs, &reset.scene_obs)
+        .unwrap();
+    for (step, action) in actions.iter().enumerate() {
+        world.step(action);
+        let r = world.robot_obs();
+        let (_, cr, _) = reference
+            .iter()
+            .find(|(k, _, _)| *k == step as i64)
+            .unwrap();
+        let tcp = ((0..3).map(|k| (r[k] - cr[k]).powi(2)).sum::<f32>()).sqrt() * 1000.0;
+        let bound = if excused.contains(&step) { 5.0 } else { TCP_MM };
+        assert!(tcp <= bound, "rot_z step {step}: TCP {tcp:.2} mm > {bound}");
+    }
+    // Gripper and joint speed as every stream.
+    check(
+        "rot_z",
+        Bound {
+            tcp_mm: None,
+            ..ISSUE
+        },
+    );
 }
 
 #[test]
@@ -254,10 +346,11 @@ fn switch() {
     assert_eq!(w.bulb, 1.0, "playtable's push leaves the bulb on too");
 }
 
-/// Every stream at #16's own tolerances and the switch push ending with the bulb on: what
-/// the issue asks, not met yet (`cargo test --test fidelity -- --ignored`).
+/// Every stream at #16's own tolerances, 2 mm on every step of `rot_z` too, and the switch
+/// push ending with the bulb on (`cargo test --test fidelity -- --ignored`). Fails on `rot_z`
+/// only, at the IK event the `rot_z` test describes.
 #[test]
-#[ignore = "open: issue #16, see docs/fidelity.md"]
+#[ignore = "rot_z's IK event, see the rot_z test and docs/fidelity.md"]
 fn every_stream_within_the_issue_tolerances() {
     for (stream, bound) in STREAMS {
         let strict = Bound {

@@ -254,6 +254,12 @@ fn default_desk_friction() -> f32 {
     0.5
 }
 
+/// The default [`DeskParts::button_limit_stiffness`], fitted to CALVIN's button fixture. A
+/// stiffer stop follows CALVIN's travel closer but the press then pries the closed fingers
+/// apart further than CALVIN's (worst travel / finger width error: 0.9e5 5.1 / 1.2 mm, 1e5
+/// 4.5 / 2.2 mm, 1.2e5 3.5 / 3.5 mm).
+pub const BUTTON_LIMIT_STIFFNESS: f32 = 1.0e5;
+
 /// The articulated parts of the desk.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -273,6 +279,10 @@ pub struct DeskParts {
     /// Spring stiffness of the button (N/m) before the force limit; the spring is preloaded by
     /// the button's weight, so it rests at 0.
     pub button_stiffness: f32,
+    /// Stiffness (N/m) of the button's end stop: pressed past its joint limit the button
+    /// gives way as pybullet's joint-limit constraint does under the arm's push (CALVIN's
+    /// button reaches 0.0298 against its limit 0.020). 0 makes the stop rigid.
+    pub button_limit_stiffness: f32,
     /// Link names for contact reports (the desk top, the shelf, the drawer).
     pub links: Vec<String>,
 }
@@ -287,6 +297,7 @@ impl Default for DeskParts {
             brake_force: 4.0,
             button_force: 4.0,
             button_stiffness: 2000.0,
+            button_limit_stiffness: BUTTON_LIMIT_STIFFNESS,
             links: Vec::new(),
         }
     }

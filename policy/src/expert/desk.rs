@@ -79,6 +79,32 @@ fn centre(s: &SurfaceConfig) -> [f32; 3] {
     ]
 }
 
+/// Boxes that overlap or touch merged into their bounding box, until none do: the pieces of
+/// one obstacle (the button's housing is a ring of 12 boxes) become one.
+fn merge_touching(mut boxes: Vec<WorldBox>) -> Vec<WorldBox> {
+    let touch =
+        |a: &WorldBox, b: &WorldBox| (0..3).all(|k| a.min[k] <= b.max[k] && b.min[k] <= a.max[k]);
+    let mut merged = true;
+    while merged {
+        merged = false;
+        'outer: for i in 0..boxes.len() {
+            for j in i + 1..boxes.len() {
+                if touch(&boxes[i], &boxes[j]) {
+                    let b = boxes.swap_remove(j);
+                    let a = &mut boxes[i];
+                    for k in 0..3 {
+                        a.min[k] = a.min[k].min(b.min[k]);
+                        a.max[k] = a.max[k].max(b.max[k]);
+                    }
+                    merged = true;
+                    break 'outer;
+                }
+            }
+        }
+    }
+    boxes
+}
+
 fn width(b: &WorldBox) -> f32 {
     b.max[0] - b.min[0]
 }
@@ -115,6 +141,7 @@ impl DeskGeometry {
             })
             .copied()
             .collect();
+        let top_obstacles = merge_touching(top_obstacles);
 
         // The shelf, between the two compartments' surfaces, and its walls: rays along the
         // shelf just above it, at the compartments' back edge, against the fixed desk.

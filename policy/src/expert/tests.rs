@@ -385,7 +385,8 @@ fn the_desk_geometry_is_measured_from_the_scene() {
     );
     assert!(close(d.door_half_width, 0.141) && close(d.drawer_inside_half_y, 0.0975));
     assert!(close(d.drawer_free_x, 0.08) && close(d.drawer_drop_y, -0.27));
-    // Standing on the desk top: the button's 8 cm pad, nothing else; the door plate's lower
+    // Standing on the desk top: the button's housing (a ring 8 cm across, 12 boxes merged into
+    // one), nothing else; the door plate's lower
     // edge comes down to the top 5 mm in front of its back edge.
     assert_eq!(d.top_obstacles.len(), 1, "{d:?}");
     let pad = d.top_obstacles[0];

@@ -194,6 +194,12 @@ impl Scene {
                 "N/m",
             ),
             (
+                "desk.parts.button_limit_stiffness".into(),
+                vec![d.parts.button_limit_stiffness],
+                HIGH,
+                "N/m",
+            ),
+            (
                 "desk.lights.led_on".into(),
                 d.lights.led_on.to_vec(),
                 1.0,

@@ -238,7 +238,7 @@ impl World {
             // CALVIN's button is a pybullet servo held at 0 (force 4 N), which rests exactly at
             // its target under the button's weight; a spring sags by weight / stiffness (0.75
             // mm in scene D). So the spring's rest is set that far above 0: it rests at 0.
-            let weight = phys
+            let (mass, weight) = phys
                 .multibody_joints
                 .get(desk.button)
                 .and_then(|(mb, link)| {
@@ -260,14 +260,26 @@ impl World {
                         .unwrap_or(Rotation::IDENTITY);
                     // The load along the joint's travel (its axis points the way a press goes).
                     let axis = parent * (l.joint().data.local_frame1.rotation * Vector::X);
-                    Some(mass * phys.gravity.dot(axis))
+                    Some((mass, mass * phys.gravity.dot(axis)))
                 })
-                .unwrap_or(0.0);
+                .unwrap_or((0.0, 0.0));
             let (data, axis) = joints::data_mut(&mut phys.multibody_joints, desk.button);
             data.set_motor_model(axis, MotorModel::ForceBased);
             let rest = -weight / parts.button_stiffness.max(1e-6);
             data.set_motor_position(axis, rest, parts.button_stiffness, 20.0);
             data.set_motor_max_force(axis, parts.button_force);
+            // pybullet's joint limit is a velocity-level constraint that only acts once the
+            // limit is passed and corrects a fraction of the error per step; pressed by the
+            // arm it gives way (9.8 mm in CALVIN's button fixture). rapier's limit is rigid
+            // unless the joint is softened: its softness is a spring on the limit whose
+            // stiffness is the link's projected mass times the angular frequency squared.
+            if parts.button_limit_stiffness > 0.0 && mass > 0.0 {
+                let omega = (parts.button_limit_stiffness / mass).sqrt();
+                data.softness = SpringCoefficients {
+                    natural_frequency: omega / std::f32::consts::TAU,
+                    damping_ratio: 1.0,
+                };
+            }
         }
 
         // Blocks and distractors: one dynamic body each, a box from its URDF scaled by the
