@@ -485,10 +485,17 @@ impl Renderer {
                     None => batches.push((mesh, vec![inst])),
                 }
             }
-            // A mesh's instances are drawn in item order, as runs of one pattern each:
-            // primitives rasterize in draw order, so the images equal those of one draw.
+            // A mesh's instances are drawn plain first, then wood, then the checker floor,
+            // each in item order (a stable sort): the floor, the first item and behind
+            // everything, was shaded under the whole desk before the desk covered it, and a
+            // software rasterizer pays for every fragment it shades (rasterize + map 3.0 ->
+            // 2.55 ms per world-step on lavapipe, measured side by side). Depth ties so go to
+            // plain over wood over the floor, then to the item listed first. One run per
+            // pattern: primitives rasterize in draw order, so the images equal those of one
+            // draw.
             let mut list = Vec::with_capacity(batches.len());
-            for (mesh, insts) in batches {
+            for (mesh, mut insts) in batches {
+                insts.sort_by_key(|(pattern, _)| pipeline_index(*pattern));
                 for run in insts.chunk_by(|a, b| a.0 == b.0) {
                     let first = flat.len() as u32;
                     flat.extend(run.iter().map(|(_, inst)| *inst));

@@ -58,12 +58,20 @@ struct FragmentOut {
     @location(1) depth: u32,
 };
 
+// A sine's shape from two parabolas, sin(x) to within 0.056: a software rasterizer spends as
+// long on one `sin` (range reduction and a polynomial, for every lane) as on the rest of the
+// shading, and the wood grain on the desk, most of the static camera's pixels, needed four.
+fn wave(x: f32) -> f32 {
+    let u = fract(x * 0.15915494) - 0.5;
+    return -16.0 * u * (0.5 - abs(u));
+}
+
 fn pattern_shade(kind: u32, p: vec3<f32>) -> f32 {
     if kind == 1u {
         // Wood: bands along x, bent by slow waves, with a fine grain.
-        let bend = sin(p.y * 9.0 + p.z * 7.0) * 0.6 + sin(p.x * 2.3) * 1.5;
-        let bands = 0.5 + 0.5 * sin(p.x * 45.0 + bend * 3.0);
-        let grain = 0.5 + 0.5 * sin(p.x * 310.0 + bend * 20.0);
+        let bend = wave(p.y * 9.0 + p.z * 7.0) * 0.6 + wave(p.x * 2.3) * 1.5;
+        let bands = 0.5 + 0.5 * wave(p.x * 45.0 + bend * 3.0);
+        let grain = 0.5 + 0.5 * wave(p.x * 310.0 + bend * 20.0);
         return 0.86 + 0.12 * bands + 0.04 * grain;
     }
     if kind == 2u {

@@ -151,9 +151,10 @@ fn bad_cameras_are_refused() {
 }
 
 #[test]
-fn coplanar_faces_show_the_item_drawn_first_whatever_its_pattern() {
-    // Two boxes of one mesh in the same place: the first item wins every depth tie, also when
-    // the two are drawn by different pipelines (plain, wood).
+fn coplanar_faces_show_plain_surfaces_first_then_the_item_drawn_first() {
+    // Depth ties go to what is drawn first: plain surfaces before wood before the checker
+    // floor (the order that keeps a software rasterizer from shading the floor under the
+    // whole desk), and within one pattern the item that comes first.
     let wood = Material {
         color: [0.0, 0.0, 1.0, 1.0],
         pattern: Pattern::Wood,
@@ -167,6 +168,10 @@ fn coplanar_faces_show_the_item_drawn_first_whatever_its_pattern() {
         material: wood,
         ..red
     };
+    let green = Item {
+        material: plain([0.0, 1.0, 0.0]),
+        ..red
+    };
     let cam = [CameraSpec::look_at(
         Lens::new(16, 16, 30.0, 0.01, 10.0),
         [0.0, 0.0, 0.0],
@@ -176,12 +181,19 @@ fn coplanar_faces_show_the_item_drawn_first_whatever_its_pattern() {
     let mut r = Renderer::new().expect("an adapter");
     let centre =
         |f: &playtable_render::Frame| f.rgb[(8 * 16 + 8) * 3..(8 * 16 + 8) * 3 + 3].to_vec();
-    let red_first = r.render(&[red, blue], &cam).unwrap();
-    let px = centre(&red_first[0]);
-    assert!(px[0] > 100 && px[2] < 30, "red drawn first, seen {px:?}");
-    let blue_first = r.render(&[blue, red], &cam).unwrap();
-    let px = centre(&blue_first[0]);
-    assert!(px[2] > 100 && px[0] < 30, "blue drawn first, seen {px:?}");
+    for (items, want, what) in [
+        ([red, blue], 0, "plain red before wood blue"),
+        ([blue, red], 0, "plain red, listed after wood blue"),
+        ([red, green], 0, "red listed first of two plain"),
+        ([green, red], 1, "green listed first of two plain"),
+    ] {
+        let px = centre(&r.render(&items, &cam).unwrap()[0]);
+        let others: Vec<u8> = (0..3).filter(|c| *c != want).map(|c| px[c]).collect();
+        assert!(
+            px[want] > 100 && others.iter().all(|v| *v < 30),
+            "{what}: seen {px:?}"
+        );
+    }
 }
 
 #[test]
