@@ -6,6 +6,9 @@ use playtable_render::{
 use playtable_sim::urdf::VisualGeometry;
 use playtable_sim::{Action, Finish, Scene, World};
 use rapier3d::math::Vector;
+use std::sync::Arc;
+
+use crate::batch::RenderBatch;
 
 /// Errors of the environment.
 #[derive(Debug, thiserror::Error)]
@@ -40,6 +43,9 @@ pub enum EnvError {
     /// Rendering was asked of an environment built without a renderer.
     #[error("this environment was built without a renderer")]
     NoRenderer,
+    /// The batch this environment's world was rendered in failed ([`RenderBatch`]).
+    #[error("rendering a batch of worlds: {0}")]
+    Batch(String),
 }
 
 /// A named camera image.
@@ -72,6 +78,8 @@ pub struct Env {
     /// The physics world.
     pub world: World,
     renderer: Option<Renderer>,
+    /// Rendered with other worlds instead of by a renderer of its own.
+    batch: Option<Arc<RenderBatch>>,
 }
 
 impl Env {
@@ -87,6 +95,17 @@ impl Env {
         Ok(Env {
             world: World::new(scene)?,
             renderer,
+            batch: None,
+        })
+    }
+
+    /// Builds the world of a scene whose cameras are rendered in `batch`, with the worlds of
+    /// its other members; the calling thread must be a member ([`RenderBatch::join`]).
+    pub fn in_batch(scene: &Scene, batch: Arc<RenderBatch>) -> Result<Env, EnvError> {
+        Ok(Env {
+            world: World::new(scene)?,
+            renderer: None,
+            batch: Some(batch),
         })
     }
 
@@ -110,10 +129,13 @@ impl Env {
         self.world.step(action);
     }
 
-    /// Renders every camera of the scene when the environment has a renderer; nothing when
-    /// not.
+    /// Renders every camera of the scene when the environment has a renderer or a batch;
+    /// nothing when not.
     pub fn images(&mut self) -> Result<Vec<CameraImage>, EnvError> {
-        render_cameras(&self.world, self.renderer.as_mut())
+        match &self.batch {
+            Some(b) => b.images(&self.world),
+            None => render_cameras(&self.world, self.renderer.as_mut()),
+        }
     }
 
     /// Renders the world from cameras of one's own (a preview's), lit as the scene says.
@@ -125,6 +147,9 @@ impl Env {
 
     /// Renders every camera of the scene; an error without a renderer.
     pub fn render(&mut self) -> Result<Vec<CameraImage>, EnvError> {
+        if let Some(b) = &self.batch {
+            return b.images(&self.world);
+        }
         let renderer = self.renderer.as_mut().ok_or(EnvError::NoRenderer)?;
         render_cameras(&self.world, Some(renderer))
     }
@@ -180,7 +205,7 @@ pub fn render_worlds(
 }
 
 /// The lighting of the world's scene (`[lighting]`, varied by `eval --vary`).
-fn scene_lighting(world: &World) -> Lighting {
+pub(crate) fn scene_lighting(world: &World) -> Lighting {
     let l = &world.scene.lighting;
     Lighting {
         toward_light: l.toward_light,

@@ -11,6 +11,7 @@ pub use playtable_policy as policy;
 pub use playtable_render as render;
 pub use playtable_sim as sim;
 
+pub mod batch;
 pub mod dataset;
 pub mod env;
 pub mod eval;

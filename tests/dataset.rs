@@ -24,13 +24,19 @@ fn options() -> CalvinOptions {
     }
 }
 
-/// Generates a dataset of `CHAINS` chains into `dir` with `jobs` workers.
-fn generate(dir: &Path, jobs: usize, observer: Option<&dyn Observer>) -> Result<(), EvalError> {
+/// Generates a dataset of `CHAINS` chains into `dir` with `jobs` workers of `worlds` worlds.
+fn generate(
+    dir: &Path,
+    jobs: usize,
+    worlds: usize,
+    observer: Option<&dyn Observer>,
+) -> Result<(), EvalError> {
     let writer = CalvinWriter::new(dir, 0, options());
     let mut ev = Evaluator::new(Scene::load("D").unwrap(), "D")
         .named("scripted-rel")
         .chains(CHAINS)
         .jobs(jobs)
+        .worlds(worlds)
         .out(dir)
         .writer(&writer);
     if let Some(o) = observer {
@@ -52,7 +58,7 @@ fn dataset() -> &'static Path {
             std::fs::remove_dir_all(&dir).unwrap();
         }
         std::fs::create_dir_all(&dir).unwrap();
-        generate(&dir, 1, None).unwrap();
+        generate(&dir, 1, 1, None).unwrap();
         dir
     })
 }
@@ -223,10 +229,14 @@ fn rel_actions_replay_bit_for_bit_and_windows_are_true() {
 }
 
 #[test]
-fn the_same_dataset_for_any_number_of_workers() {
+fn the_same_dataset_for_any_number_of_workers_and_worlds_per_worker() {
     let two = tempfile::tempdir().unwrap();
-    generate(two.path(), 2, None).unwrap();
-    assert_eq!(hashes(dataset()), hashes(two.path()));
+    generate(two.path(), 2, 1, None).unwrap();
+    assert_eq!(hashes(dataset()), hashes(two.path()), "--jobs 2");
+    // Both chains' worlds on one worker, their cameras rendered in one submission.
+    let batched = tempfile::tempdir().unwrap();
+    generate(batched.path(), 1, 2, None).unwrap();
+    assert_eq!(hashes(dataset()), hashes(batched.path()), "--worlds 2");
 }
 
 /// Stops the run after its first chain.
@@ -245,10 +255,10 @@ impl Observer for StopAfterOne {
 fn an_interrupted_run_resumes_to_the_same_files_and_other_options_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let stop = StopAfterOne(Default::default());
-    let e = generate(dir.path(), 1, Some(&stop)).unwrap_err();
+    let e = generate(dir.path(), 1, 1, Some(&stop)).unwrap_err();
     assert!(matches!(e, EvalError::Cancelled), "{e}");
     assert!(!dir.path().join("dataset.json").exists());
-    generate(dir.path(), 1, None).unwrap();
+    generate(dir.path(), 1, 1, None).unwrap();
     assert_eq!(hashes(dataset()), hashes(dir.path()));
     // The same folder with other options: refused, nothing touched.
     let before = hashes(dir.path());

@@ -2,6 +2,7 @@
 
 mod common;
 use common::playtable;
+use std::path::Path;
 
 fn results(dir: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap()
@@ -110,26 +111,25 @@ fn report_shows_the_recorded_failures(out: &std::path::Path, lines: &str) {
     }
 }
 
+/// `chains.jsonl` of the scripted expert's first three chains run into `out` with `args`.
+fn scripted_chains(out: &Path, args: &[&str]) -> Vec<u8> {
+    let out_arg = out.to_str().unwrap();
+    let mut all = vec![
+        "eval", "--policy", "scripted", "--chains", "3", "--out", out_arg,
+    ];
+    all.extend_from_slice(args);
+    let o = playtable(&all);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::read(out.join("chains.jsonl")).unwrap()
+}
+
 #[test]
 fn results_do_not_depend_on_jobs_and_rerun_bit_identically() {
     let dir = tempfile::tempdir().unwrap();
-    let mut chains = Vec::new();
-    for (name, jobs) in [("a", "1"), ("b", "2"), ("c", "2")] {
-        let out = dir.path().join(name);
-        let o = playtable(&[
-            "eval",
-            "--policy",
-            "scripted",
-            "--chains",
-            "3",
-            "--jobs",
-            jobs,
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        chains.push(std::fs::read(out.join("chains.jsonl")).unwrap());
-    }
+    let chains: Vec<Vec<u8>> = [("a", "1"), ("b", "2"), ("c", "2")]
+        .iter()
+        .map(|(name, jobs)| scripted_chains(&dir.path().join(name), &["--jobs", jobs]))
+        .collect();
     assert_eq!(chains[0], chains[1], "--jobs 1 and --jobs 2 differ");
     assert_eq!(chains[1], chains[2], "two runs differ");
     let r = results(&dir.path().join("a"));
@@ -137,6 +137,26 @@ fn results_do_not_depend_on_jobs_and_rerun_bit_identically() {
         r["avg_len"].as_f64().unwrap() > 0.0,
         "the expert solves something"
     );
+}
+
+#[test]
+fn worlds_rendered_together_give_the_chains_of_worlds_rendered_alone() {
+    // Three chains of different lengths: batches shrink as their members finish, and a
+    // member that leaves must not keep the others waiting.
+    let dir = tempfile::tempdir().unwrap();
+    let chains: Vec<Vec<u8>> = [
+        ("alone", "1", "1"),
+        ("together", "1", "3"),
+        ("two", "2", "2"),
+    ]
+    .iter()
+    .map(|(name, jobs, worlds)| {
+        let args = ["--render", "always", "--jobs", jobs, "--worlds", worlds];
+        scripted_chains(&dir.path().join(name), &args)
+    })
+    .collect();
+    assert_eq!(chains[0], chains[1], "--worlds 3 differs from --worlds 1");
+    assert_eq!(chains[0], chains[2], "--jobs 2 --worlds 2 differs");
 }
 
 #[test]

@@ -108,6 +108,8 @@ fn jobs_and_chains_are_bounded() {
         ("--jobs", "100000"),
         ("--chains", "0"),
         ("--chains", "99999999999"),
+        ("--worlds", "0"),
+        ("--worlds", "65"),
     ] {
         let o = playtable(&[
             "eval",

@@ -12,7 +12,7 @@ use playtable::dataset::FrameOptions;
 use playtable::eval::{ChainResult, Evaluator, Observer, Progress, RecordMode};
 
 use super::chain_list::ChainListArgs;
-use super::eval::{chains_bar, parse_jobs};
+use super::eval::{chains_bar, parse_jobs, parse_worlds};
 use super::start::load_scene;
 
 /// The policy that generates the data: the expert, moving at most one relative action per
@@ -46,6 +46,11 @@ pub struct DatasetCommand {
     /// Worker threads, 1 to 1024 (default: all cores); the files do not depend on it.
     #[arg(long, value_parser = parse_jobs)]
     jobs: Option<usize>,
+    /// Worlds each worker steps side by side when the cameras are rendered, 1 to 64: their
+    /// images are rendered in one submission, which shares the rasterizer's fixed costs;
+    /// results do not depend on it.
+    #[arg(long, value_parser = parse_worlds, default_value_t = 1)]
+    worlds: usize,
     /// Apply the scene's seeded [variation] to each chain.
     #[arg(long)]
     vary: bool,
@@ -111,6 +116,7 @@ impl DatasetCommand {
             .named(EXPERT)
             .seed(self.list.seed)
             .jobs(jobs)
+            .worlds(self.worlds)
             .record(RecordMode::None, 0)
             .vary(self.vary)
             .chain_list(list)

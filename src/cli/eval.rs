@@ -76,6 +76,11 @@ struct EvalArgs {
     /// Worker threads, 1 to 1024 (default: all cores).
     #[arg(long, value_parser = parse_jobs)]
     jobs: Option<usize>,
+    /// Worlds each worker steps side by side when the cameras are rendered, 1 to 64: their
+    /// images are rendered in one submission, which shares the rasterizer's fixed costs;
+    /// results do not depend on it.
+    #[arg(long, value_parser = parse_worlds, default_value_t = 1)]
+    worlds: usize,
     /// Run only shard I of N: chains whose index % N == I. Either number may be `env:VAR`,
     /// read from the environment (env:JOB_COMPLETION_INDEX/4 on a Kubernetes Indexed Job,
     /// env:SLURM_ARRAY_TASK_ID/env:SLURM_ARRAY_TASK_COUNT on a Slurm array).
@@ -150,6 +155,7 @@ impl EvalArgs {
             .named(&self.policy)
             .seed(self.list.seed)
             .jobs(jobs)
+            .worlds(self.worlds)
             .shard(self.shard)
             .render(match self.render {
                 RenderArg::Auto => RenderMode::Auto,
@@ -324,6 +330,14 @@ pub(super) fn parse_jobs(s: &str) -> Result<usize, String> {
     match s.trim().parse::<usize>() {
         Ok(n) if (1..=1024).contains(&n) => Ok(n),
         _ => Err(format!("expected a whole number from 1 to 1024, got `{s}`")),
+    }
+}
+
+/// `--worlds`: a whole number from 1 to 64.
+pub(super) fn parse_worlds(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if (1..=64).contains(&n) => Ok(n),
+        _ => Err(format!("expected a whole number from 1 to 64, got `{s}`")),
     }
 }
 

@@ -5,7 +5,7 @@
 use std::panic::AssertUnwindSafe;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use playtable_policy::{Policy, PolicyError, PolicyMaker};
@@ -19,6 +19,7 @@ use super::{
     run_chain, score, ChainOptions, ChainResult, ChainSink, EvalError, PolicyClock, RunId,
     RunReport,
 };
+use crate::batch::RenderBatch;
 use crate::env::Env;
 use crate::record::{ChainMeta, Recorder, RecordingMeta, Start};
 
@@ -120,6 +121,7 @@ pub struct Evaluator<'a> {
     chains: ChainSource,
     seed: u64,
     jobs: usize,
+    worlds: usize,
     shard: Option<(usize, usize)>,
     render: RenderMode,
     record: RecordMode,
@@ -172,6 +174,7 @@ impl<'a> Evaluator<'a> {
             chains: ChainSource::Generated(1000),
             seed: 0,
             jobs: 1,
+            worlds: 1,
             shard: None,
             render: RenderMode::Auto,
             record: RecordMode::None,
@@ -231,6 +234,15 @@ impl<'a> Evaluator<'a> {
     /// Worker threads (at least 1); results do not depend on it.
     pub fn jobs(mut self, jobs: usize) -> Self {
         self.jobs = jobs.max(1);
+        self
+    }
+
+    /// Worlds each worker steps side by side when the cameras are rendered (at least 1):
+    /// their chains run on threads of their own and their images are rendered in one
+    /// submission ([`RenderBatch`]), which shares a software rasterizer's fixed costs.
+    /// Results do not depend on it.
+    pub fn worlds(mut self, worlds: usize) -> Self {
+        self.worlds = worlds.max(1);
         self
     }
 
@@ -487,6 +499,8 @@ impl ChainJob<'_, '_> {
     /// finishes. Workers are scoped threads, joined before this returns, and each gives its
     /// renderer back to the pool: nothing runs on after the evaluation. The first error (or
     /// panic, named by its chain) stops the workers from taking new chains and is returned.
+    /// With cameras and more than one world per worker, each worker is that many threads,
+    /// one world each, rendered together in the worker's [`RenderBatch`].
     fn for_each(
         &self,
         chains: &[usize],
@@ -506,10 +520,21 @@ impl ChainJob<'_, '_> {
                 }
             }
         };
-        let workers = self.ev.jobs.min(chains.len()).max(1);
+        let per_worker = if render { self.ev.worlds } else { 1 };
+        let threads = (self.ev.jobs * per_worker).min(chains.len()).max(1);
+        let mut batches = Vec::new();
+        if per_worker > 1 {
+            for _ in 0..threads.div_ceil(per_worker) {
+                batches.push(Arc::new(RenderBatch::new(self.take_renderer()?)));
+            }
+        }
         std::thread::scope(|s| {
-            for _ in 0..workers {
-                s.spawn(|| loop {
+            for t in 0..threads {
+                let batch = batches.get(t / per_worker).cloned();
+                // Joined here, before any member can render, so the batch waits for all.
+                let member = batch.as_ref().map(|b| b.join());
+                let (fail, next, stop, done) = (&fail, &next, &stop, &done);
+                s.spawn(move || loop {
                     if stop.load(Ordering::SeqCst) {
                         break;
                     }
@@ -520,7 +545,7 @@ impl ChainJob<'_, '_> {
                     let k = next.fetch_add(1, Ordering::SeqCst);
                     let Some(&i) = chains.get(k) else { break };
                     let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
-                        self.run(i, render, record, timed)
+                        self.run(i, render, record, timed, batch.as_ref())
                     }))
                     .unwrap_or_else(|panic| {
                         Err(EvalError::Panicked {
@@ -528,13 +553,22 @@ impl ChainJob<'_, '_> {
                             message: panic_message(panic.as_ref()),
                         })
                     });
-                    if let Err(e) = result.and_then(&done) {
+                    if let Err(e) = result.and_then(done) {
                         fail(k, e);
                         break;
                     }
+                    let _ = &member;
                 });
             }
         });
+        // Every thread has ended and dropped its share: the renderers go back to the pool.
+        for b in batches {
+            if let Ok(b) = Arc::try_unwrap(b) {
+                if let Ok(mut pool) = self.renderers.lock() {
+                    pool.push(b.into_renderer());
+                }
+            }
+        }
         match first_error.into_inner().ok().flatten() {
             Some((_, e)) => Err(e),
             None => Ok(()),
@@ -557,6 +591,7 @@ impl ChainJob<'_, '_> {
         render: bool,
         record: bool,
         timed: bool,
+        batch: Option<&Arc<RenderBatch>>,
     ) -> Result<ChainResult, EvalError> {
         let ev = self.ev;
         let chain = &self.list[i];
@@ -569,13 +604,18 @@ impl ChainJob<'_, '_> {
             Some(v) => ev.scene.varied(v),
             None => ev.scene.clone(),
         };
-        let renderer = if render {
-            Some(self.take_renderer()?)
-        } else {
-            None
-        };
         let chain_err = |source| EvalError::Chain { index: i, source };
-        let mut env = Env::with_renderer(&scene, renderer).map_err(chain_err)?;
+        let mut env = match batch {
+            Some(b) => Env::in_batch(&scene, b.clone()).map_err(chain_err)?,
+            None => {
+                let renderer = if render {
+                    Some(self.take_renderer()?)
+                } else {
+                    None
+                };
+                Env::with_renderer(&scene, renderer).map_err(chain_err)?
+            }
+        };
         let result = (|| {
             let mut recorder = match (record, &ev.out) {
                 (true, Some(out)) => Some(self.recorder(out, i, &env, variation_seed)?),
