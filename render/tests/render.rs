@@ -151,10 +151,11 @@ fn bad_cameras_are_refused() {
 }
 
 #[test]
-fn coplanar_faces_show_plain_surfaces_first_then_the_item_drawn_first() {
+fn coplanar_faces_show_plain_surfaces_first_then_the_nearer_item_then_the_first() {
     // Depth ties go to what is drawn first: plain surfaces before wood before the checker
-    // floor (the order that keeps a software rasterizer from shading the floor under the
-    // whole desk), and within one pattern the item that comes first.
+    // floor, then the item whose centre is nearer the first camera (front to back: the
+    // orders that keep a software rasterizer from shading what is then covered), then the
+    // item that comes first.
     let wood = Material {
         color: [0.0, 0.0, 1.0, 1.0],
         pattern: Pattern::Wood,
@@ -181,7 +182,15 @@ fn coplanar_faces_show_plain_surfaces_first_then_the_item_drawn_first() {
     let mut r = Renderer::new().expect("an adapter");
     let centre =
         |f: &playtable_render::Frame| f.rgb[(8 * 16 + 8) * 3..(8 * 16 + 8) * 3 + 3].to_vec();
+    // A green box of the same size a little higher, its centre farther from the camera,
+    // the two front faces in one plane (the same depth, bit for bit, at the centre pixel).
+    let far_green = Item {
+        world_from_item: translation(2.0, 0.0, 0.1),
+        material: plain([0.0, 1.0, 0.0]),
+        ..red
+    };
     for (items, want, what) in [
+        ([far_green, red], 0, "nearer red after far green"),
         ([red, blue], 0, "plain red before wood blue"),
         ([blue, red], 0, "plain red, listed after wood blue"),
         ([red, green], 0, "red listed first of two plain"),
