@@ -237,6 +237,7 @@ pub fn items(world: &World) -> Vec<Item> {
                     color: v.rgba,
                     pattern,
                 },
+                fixed: v.fixed,
             }
         })
         .collect()

@@ -8,14 +8,15 @@ use bytemuck::{Pod, Zeroable};
 use glam::{Mat3, Mat4};
 use wgpu::util::DeviceExt;
 
+use crate::background::{Kept, Plan};
 use crate::mesh::{MeshData, Vertex};
 use crate::{
     CameraSpec, Frame, Item, Lighting, MeshId, Pattern, RenderError, RenderStats, Shape, View,
 };
 
-const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
-const LINEAR_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
-const Z_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+pub(crate) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+pub(crate) const LINEAR_DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
+pub(crate) const Z_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 /// Which adapter renders: recorded with every image, because images differ between rasterizers.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -70,10 +71,37 @@ struct Targets {
     height: u32,
     color: wgpu::Texture,
     linear_depth: wgpu::Texture,
-    z: wgpu::TextureView,
+    z: wgpu::Texture,
+    z_view: wgpu::TextureView,
     color_view: wgpu::TextureView,
     depth_view: wgpu::TextureView,
     padded_row: u32,
+    /// This camera slot's kept background of fixed items (see `background.rs`).
+    kept: Kept,
+}
+
+impl Targets {
+    /// Colour, linear depth and z, in the order of a kept background's.
+    fn textures(&self) -> [&wgpu::Texture; 3] {
+        [&self.color, &self.linear_depth, &self.z]
+    }
+}
+
+/// A view's draw calls: its fixed items' first, then its moving items'.
+#[derive(Default)]
+struct ViewDraws {
+    fixed: Vec<Draw>,
+    moving: Vec<Draw>,
+}
+
+/// Where a pass draws: colour, linear depth and z, and whether z is kept after the pass.
+struct Attachments<'a> {
+    color: &'a wgpu::TextureView,
+    depth: &'a wgpu::TextureView,
+    z: &'a wgpu::TextureView,
+    keep_z: bool,
+    /// Start from what the targets hold (a kept background copied in) instead of clearing.
+    load: bool,
 }
 
 /// One draw call: a mesh, the pattern (pipeline) it is drawn with and the range of its
@@ -98,6 +126,9 @@ pub struct Renderer {
     queue: wgpu::Queue,
     /// Pipelines for [`Pattern::Plain`], [`Pattern::Wood`], [`Pattern::Checker`].
     pipelines: [wgpu::RenderPipeline; 3],
+    /// Whether a still camera keeps its fixed items' image (`background.rs`): on every
+    /// backend but GL, whose texture copies cannot read depth.
+    keeps: bool,
     bind_layout: wgpu::BindGroupLayout,
     uniforms: Vec<(wgpu::Buffer, wgpu::BindGroup)>,
     meshes: Vec<GpuMesh>,
@@ -281,6 +312,7 @@ impl Renderer {
             device,
             queue,
             pipelines,
+            keeps: info.backend != wgpu::Backend::Gl,
             bind_layout,
             uniforms: Vec::new(),
             meshes: Vec::new(),
@@ -384,20 +416,28 @@ impl Renderer {
                 view_formats: &[],
             })
         };
-        let rw = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC;
+        // COPY_DST: a kept background is copied in (`background.rs`).
+        let rw = wgpu::TextureUsages::RENDER_ATTACHMENT
+            | wgpu::TextureUsages::COPY_SRC
+            | wgpu::TextureUsages::COPY_DST;
         let color = tex(COLOR_FORMAT, rw, "color");
         let linear_depth = tex(LINEAR_DEPTH_FORMAT, rw, "linear depth");
-        let z = tex(Z_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT, "z")
-            .create_view(&Default::default());
+        let z = tex(
+            Z_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_DST,
+            "z",
+        );
         let targets = Targets {
             width,
             height,
             color_view: color.create_view(&Default::default()),
             depth_view: linear_depth.create_view(&Default::default()),
+            z_view: z.create_view(&Default::default()),
             color,
             linear_depth,
             z,
             padded_row: align(width * 4, wgpu::COPY_BYTES_PER_ROW_ALIGNMENT),
+            kept: Kept::default(),
         };
         if slot < self.targets.len() {
             self.targets[slot] = targets;
@@ -471,50 +511,17 @@ impl Renderer {
                 return Err(RenderError::Camera { index, message });
             }
         }
-        // Each view's instances grouped by mesh in first-appearance order (so draw order is
-        // deterministic), all views' groups in one instance buffer.
+        // Each view's fixed items, then its moving items, each grouped by mesh in
+        // first-appearance order (so draw order is deterministic); all views' groups in one
+        // instance buffer.
         let mut flat: Vec<Instance> = Vec::new();
-        let mut draws: Vec<Vec<Draw>> = Vec::with_capacity(views.len());
+        let mut draws: Vec<ViewDraws> = Vec::with_capacity(views.len());
         for view in views {
-            let mut batches: Vec<(MeshId, Vec<(Pattern, Instance)>)> = Vec::new();
-            for item in view.items {
-                let (mesh, inst) = self.instance(item);
-                let inst = (item.material.pattern, inst);
-                match batches.iter_mut().find(|(m, _)| *m == mesh) {
-                    Some((_, v)) => v.push(inst),
-                    None => batches.push((mesh, vec![inst])),
-                }
-            }
-            // A mesh's instances are drawn plain first, then wood, then the checker floor,
-            // each front to back from the view's first camera (a stable sort, so equally far
-            // items keep item order). A software rasterizer pays for every fragment it shades
-            // and skips those already hidden: the floor, the first item and behind
-            // everything, was shaded under the whole desk before the desk covered it
-            // (rasterize + map 3.0 -> 2.55 ms per world-step on lavapipe, measured side by
-            // side), and front to back saves another ~12% of it. Depth ties so go to plain
-            // over wood over the floor, then to the nearer item, then to the item listed
-            // first. One run per pattern: primitives rasterize in draw order, so the images
-            // equal those of one draw.
-            let mut list = Vec::with_capacity(batches.len());
-            for (mesh, mut insts) in batches {
-                let eye = glam::Vec3::from(view.cameras.first().map_or([0.0; 3], |c| c.eye));
-                let dist = |i: &Instance| {
-                    (glam::Vec3::new(i.model[12], i.model[13], i.model[14]) - eye).length_squared()
-                };
-                insts.sort_by(|(pa, a), (pb, b)| {
-                    pipeline_index(*pa)
-                        .cmp(&pipeline_index(*pb))
-                        .then(dist(a).total_cmp(&dist(b)))
-                });
-                for run in insts.chunk_by(|a, b| a.0 == b.0) {
-                    let first = flat.len() as u32;
-                    flat.extend(run.iter().map(|(_, inst)| *inst));
-                    list.push(Draw {
-                        mesh,
-                        pattern: run[0].0,
-                        instances: first..flat.len() as u32,
-                    });
-                }
+            let eye = glam::Vec3::from(view.cameras.first().map_or([0.0; 3], |c| c.eye));
+            let mut list = ViewDraws::default();
+            for (fixed, into) in [(true, &mut list.fixed), (false, &mut list.moving)] {
+                let items = view.items.iter().filter(|i| i.fixed == fixed);
+                *into = self.batch(items, eye, &mut flat);
             }
             draws.push(list);
         }
@@ -550,6 +557,7 @@ impl Renderer {
             size += 2 * u64::from(t.padded_row) * u64::from(t.height);
         }
         self.uniform_slot(slots.len().saturating_sub(1));
+        let mut plans = Vec::with_capacity(slots.len());
         for (slot, (v, c)) in slots.iter().enumerate() {
             let l = views[*v].lighting;
             let toward = glam::Vec3::from(l.toward_light).normalize_or_zero();
@@ -562,6 +570,14 @@ impl Renderer {
             };
             self.queue
                 .write_buffer(&self.uniforms[slot].0, 0, bytemuck::bytes_of(&u));
+            let key = background_key(&u, c, &draws[*v].fixed, &flat);
+            let t = &mut self.targets[slot];
+            let size = (t.width, t.height);
+            plans.push(if self.keeps {
+                t.kept.plan(key, &self.device, size)
+            } else {
+                Plan::Whole
+            });
         }
         self.readback_of(size.max(4));
         let readback = self.readback.as_ref().expect("allocated above");
@@ -573,7 +589,45 @@ impl Renderer {
             });
         for (slot, (v, c)) in slots.iter().enumerate() {
             let t = &self.targets[slot];
-            self.encode_pass(&mut encoder, t, &self.uniforms[slot].1, c.far, &draws[*v]);
+            let uniform = &self.uniforms[slot].1;
+            let d = &draws[*v];
+            let target = Attachments {
+                color: &t.color_view,
+                depth: &t.depth_view,
+                z: &t.z_view,
+                keep_z: false,
+                load: false,
+            };
+            match (plans[slot], t.kept.background()) {
+                (Plan::Keep | Plan::Reuse, Some(kept)) => {
+                    if plans[slot] == Plan::Keep {
+                        let into = Attachments {
+                            color: &kept.color,
+                            depth: &kept.depth,
+                            z: &kept.z,
+                            keep_z: true,
+                            load: false,
+                        };
+                        self.encode_pass(&mut encoder, &into, uniform, c.far, &[&d.fixed]);
+                    }
+                    for (from, to) in kept.textures().into_iter().zip(t.textures()) {
+                        encoder.copy_texture_to_texture(
+                            from.as_image_copy(),
+                            to.as_image_copy(),
+                            to.size(),
+                        );
+                    }
+                    let target = Attachments {
+                        load: true,
+                        ..target
+                    };
+                    self.encode_pass(&mut encoder, &target, uniform, c.far, &[&d.moving]);
+                }
+                _ => {
+                    let all: [&[Draw]; 2] = [&d.fixed, &d.moving];
+                    self.encode_pass(&mut encoder, &target, uniform, c.far, &all);
+                }
+            }
             for (k, tex) in [&t.color, &t.linear_depth].into_iter().enumerate() {
                 encoder.copy_texture_to_buffer(
                     wgpu::TexelCopyTextureInfo {
@@ -634,20 +688,82 @@ impl Renderer {
         }
         readback.unmap();
         let copied = Instant::now();
+        // What was drawn: a camera over its kept background drew only its moving items.
+        let drawn: Vec<&Draw> = slots
+            .iter()
+            .zip(&plans)
+            .flat_map(|((v, _), plan)| {
+                let d = &draws[*v];
+                let fixed = if *plan == Plan::Reuse {
+                    &[][..]
+                } else {
+                    &d.fixed[..]
+                };
+                fixed.iter().chain(&d.moving)
+            })
+            .collect();
         self.timings = RenderStats {
             prepare: prepared - started,
             encode: encoded - prepared,
             submit: submitted - encoded,
             wait: waited - submitted,
             copy_out: copied - waited,
-            triangles: slots
+            triangles: drawn
                 .iter()
-                .flat_map(|(v, _)| &draws[*v])
                 .map(|d| u64::from(self.meshes[d.mesh.0].count / 3) * d.instances.len() as u64)
                 .sum(),
-            draws: slots.iter().map(|(v, _)| draws[*v].len() as u64).sum(),
+            draws: drawn.len() as u64,
+            kept: plans.iter().filter(|p| **p != Plan::Whole).count() as u64,
         };
         Ok(out)
+    }
+
+    /// Draw calls for `items`, their instances appended to `flat`. A mesh's instances are
+    /// drawn plain first, then wood, then the checker floor, each front to back from `eye`
+    /// (the view's first camera; a stable sort, so equally far items keep item order). A
+    /// software rasterizer pays for every fragment it shades and skips those already hidden:
+    /// the floor, the first item and behind everything, was shaded under the whole desk before
+    /// the desk covered it (rasterize + map 3.0 -> 2.55 ms per world-step on lavapipe,
+    /// measured side by side), and front to back saves another ~12% of it. Depth ties so go to
+    /// plain over wood over the floor, then to the nearer item, then to the item listed first.
+    /// One run per pattern: primitives rasterize in draw order, so the images equal those of
+    /// one draw.
+    fn batch<'i>(
+        &mut self,
+        items: impl Iterator<Item = &'i Item>,
+        eye: glam::Vec3,
+        flat: &mut Vec<Instance>,
+    ) -> Vec<Draw> {
+        let mut batches: Vec<(MeshId, Vec<(Pattern, Instance)>)> = Vec::new();
+        for item in items {
+            let (mesh, inst) = self.instance(item);
+            let inst = (item.material.pattern, inst);
+            match batches.iter_mut().find(|(m, _)| *m == mesh) {
+                Some((_, v)) => v.push(inst),
+                None => batches.push((mesh, vec![inst])),
+            }
+        }
+        let mut list = Vec::with_capacity(batches.len());
+        for (mesh, mut insts) in batches {
+            let dist = |i: &Instance| {
+                (glam::Vec3::new(i.model[12], i.model[13], i.model[14]) - eye).length_squared()
+            };
+            insts.sort_by(|(pa, a), (pb, b)| {
+                pipeline_index(*pa)
+                    .cmp(&pipeline_index(*pb))
+                    .then(dist(a).total_cmp(&dist(b)))
+            });
+            for run in insts.chunk_by(|a, b| a.0 == b.0) {
+                let first = flat.len() as u32;
+                flat.extend(run.iter().map(|(_, inst)| *inst));
+                list.push(Draw {
+                    mesh,
+                    pattern: run[0].0,
+                    instances: first..flat.len() as u32,
+                });
+            }
+        }
+        list
     }
 
     /// An item as an instance of a unit mesh.
@@ -667,14 +783,14 @@ impl Renderer {
         (mesh, inst)
     }
 
-    /// Records one camera's render pass: clear, then every draw of its view.
+    /// Records one camera's render pass into `at`: clear (or load), then `draws` in order.
     fn encode_pass(
         &self,
         encoder: &mut wgpu::CommandEncoder,
-        t: &Targets,
+        at: &Attachments<'_>,
         uniform: &wgpu::BindGroup,
         far: f32,
-        draws: &[Draw],
+        draws: &[&[Draw]],
     ) {
         // The linear-depth target holds f32 bits; cleared to the far plane.
         let far_bits = far.to_bits() as f64;
@@ -682,39 +798,55 @@ impl Renderer {
             label: Some("camera"),
             color_attachments: &[
                 Some(wgpu::RenderPassColorAttachment {
-                    view: &t.color_view,
+                    view: at.color,
                     depth_slice: None,
                     resolve_target: None,
                     ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color {
-                            r: 0.78,
-                            g: 0.8,
-                            b: 0.83,
-                            a: 1.0,
-                        }),
+                        load: if at.load {
+                            wgpu::LoadOp::Load
+                        } else {
+                            wgpu::LoadOp::Clear(wgpu::Color {
+                                r: 0.78,
+                                g: 0.8,
+                                b: 0.83,
+                                a: 1.0,
+                            })
+                        },
                         store: wgpu::StoreOp::Store,
                     },
                 }),
                 Some(wgpu::RenderPassColorAttachment {
-                    view: &t.depth_view,
+                    view: at.depth,
                     depth_slice: None,
                     resolve_target: None,
                     ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color {
-                            r: far_bits,
-                            g: 0.0,
-                            b: 0.0,
-                            a: 0.0,
-                        }),
+                        load: if at.load {
+                            wgpu::LoadOp::Load
+                        } else {
+                            wgpu::LoadOp::Clear(wgpu::Color {
+                                r: far_bits,
+                                g: 0.0,
+                                b: 0.0,
+                                a: 0.0,
+                            })
+                        },
                         store: wgpu::StoreOp::Store,
                     },
                 }),
             ],
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &t.z,
+                view: at.z,
                 depth_ops: Some(wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(1.0),
-                    store: wgpu::StoreOp::Discard,
+                    load: if at.load {
+                        wgpu::LoadOp::Load
+                    } else {
+                        wgpu::LoadOp::Clear(1.0)
+                    },
+                    store: if at.keep_z {
+                        wgpu::StoreOp::Store
+                    } else {
+                        wgpu::StoreOp::Discard
+                    },
                 }),
                 stencil_ops: None,
             }),
@@ -727,7 +859,7 @@ impl Renderer {
             pass.set_vertex_buffer(1, buf.slice(..));
         }
         let mut pipeline = None;
-        for d in draws {
+        for d in draws.iter().flat_map(|d| d.iter()) {
             let p = pipeline_index(d.pattern);
             if pipeline != Some(p) {
                 pass.set_pipeline(&self.pipelines[p]);
@@ -739,6 +871,23 @@ impl Renderer {
             pass.draw_indexed(0..m.count, 0, d.instances.clone());
         }
     }
+}
+
+/// Every byte a camera's image of its fixed items depends on: its uniform (view, projection,
+/// light), size and far plane, and each fixed draw's mesh, pattern and instances.
+fn background_key(u: &CameraUniform, c: &CameraSpec, fixed: &[Draw], flat: &[Instance]) -> Vec<u8> {
+    let mut key = Vec::with_capacity(160 + fixed.len() * 24);
+    key.extend_from_slice(bytemuck::bytes_of(u));
+    for n in [c.width, c.height, c.far.to_bits()] {
+        key.extend_from_slice(&n.to_le_bytes());
+    }
+    for d in fixed {
+        key.extend_from_slice(&(d.mesh.0 as u64).to_le_bytes());
+        key.push(pipeline_index(d.pattern) as u8);
+        let range = d.instances.start as usize..d.instances.end as usize;
+        key.extend_from_slice(bytemuck::cast_slice(&flat[range]));
+    }
+    key
 }
 
 /// A camera's mapped colour and depth rows (padded) as a frame.

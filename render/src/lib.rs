@@ -5,6 +5,7 @@
 //! [`Item`]s (shape, world transform, material) and [`CameraSpec`]s, and get back RGB and
 //! linear depth per camera.
 
+mod background;
 mod camera;
 mod gpu;
 pub mod mesh;
@@ -105,6 +106,11 @@ pub struct Item {
     pub world_from_item: [f32; 16],
     /// Material.
     pub material: Material,
+    /// The item stays where it is from frame to frame (the floor, the desk's body, the robot's
+    /// base). A camera draws its fixed items before its moving ones, so a depth tie goes to
+    /// the fixed item; a camera that has not moved keeps their image and draws only the
+    /// moving items over it, with the same bits as drawing everything.
+    pub fixed: bool,
 }
 
 /// One camera's output.
@@ -151,6 +157,8 @@ pub struct RenderStats {
     pub triangles: u64,
     /// Draw calls, over all cameras.
     pub draws: u64,
+    /// Cameras that drew only their moving items, over the kept image of their fixed ones.
+    pub kept: u64,
 }
 
 /// The fixed lighting: one directional light plus ambient.

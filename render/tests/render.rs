@@ -24,11 +24,13 @@ fn depth_and_colour_where_geometry_says() {
             shape: Shape::Box([0.2, 0.2, 0.2]),
             world_from_item: translation(2.0, 0.0, 0.0),
             material: plain([1.0, 0.0, 0.0]),
+            fixed: false,
         },
         Item {
             shape: Shape::Sphere(0.1),
             world_from_item: translation(3.0, 0.5, 0.0),
             material: plain([0.0, 0.0, 1.0]),
+            fixed: false,
         },
     ];
     let cams = [
@@ -106,6 +108,7 @@ fn same_input_renders_bit_identical_images() {
             color: [0.7, 0.5, 0.3, 1.0],
             pattern: Pattern::Wood,
         },
+        fixed: false,
     }];
     let cams = [CameraSpec::look_at(
         Lens::new(50, 40, 45.0, 0.01, 4.0),
@@ -128,6 +131,7 @@ fn cameras_of_one_size_each_get_their_own_image() {
         shape: Shape::Box([0.2, 0.2, 0.2]),
         world_from_item: translation(2.0, 0.0, 0.0),
         material: plain([0.0, 1.0, 0.0]),
+        fixed: false,
     }];
     let lens = Lens::new(20, 20, 40.0, 0.01, 10.0);
     let near = CameraSpec::look_at(lens, [0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
@@ -151,11 +155,12 @@ fn bad_cameras_are_refused() {
 }
 
 #[test]
-fn coplanar_faces_show_plain_surfaces_first_then_the_nearer_item_then_the_first() {
-    // Depth ties go to what is drawn first: plain surfaces before wood before the checker
-    // floor, then the item whose centre is nearer the first camera (front to back: the
-    // orders that keep a software rasterizer from shading what is then covered), then the
-    // item that comes first.
+fn coplanar_faces_show_fixed_then_plain_surfaces_first_then_the_nearer_item_then_the_first() {
+    // Depth ties go to what is drawn first: fixed items before moving ones (so that a kept
+    // background of fixed items is exact), then plain surfaces before wood before the
+    // checker floor, then the item whose centre is nearer the first camera (front to back:
+    // the orders that keep a software rasterizer from shading what is then covered), then
+    // the item that comes first.
     let wood = Material {
         color: [0.0, 0.0, 1.0, 1.0],
         pattern: Pattern::Wood,
@@ -164,6 +169,7 @@ fn coplanar_faces_show_plain_surfaces_first_then_the_nearer_item_then_the_first(
         shape: Shape::Box([0.4, 0.4, 0.4]),
         world_from_item: translation(2.0, 0.0, 0.0),
         material: plain([1.0, 0.0, 0.0]),
+        fixed: false,
     };
     let blue = Item {
         material: wood,
@@ -189,12 +195,27 @@ fn coplanar_faces_show_plain_surfaces_first_then_the_nearer_item_then_the_first(
         material: plain([0.0, 1.0, 0.0]),
         ..red
     };
+    let fixed_blue = Item {
+        fixed: true,
+        world_from_item: translation(2.0, 0.0, 0.1),
+        ..blue
+    };
     for (items, want, what) in [
         ([far_green, red], 0, "nearer red after far green"),
         ([red, blue], 0, "plain red before wood blue"),
         ([blue, red], 0, "plain red, listed after wood blue"),
         ([red, green], 0, "red listed first of two plain"),
         ([green, red], 1, "green listed first of two plain"),
+        (
+            [red, fixed_blue],
+            2,
+            "fixed wood blue, listed after moving plain red",
+        ),
+        (
+            [far_green, fixed_blue],
+            2,
+            "fixed blue, farther than moving green",
+        ),
     ] {
         let px = centre(&r.render(&items, &cam).unwrap()[0]);
         let others: Vec<u8> = (0..3).filter(|c| *c != want).map(|c| px[c]).collect();
@@ -218,6 +239,7 @@ fn views_rendered_together_equal_each_alone() {
             color: [0.8, 0.6, 0.3, 1.0],
             pattern: Pattern::Wood,
         },
+        fixed: false,
     }];
     let b = [Item {
         shape: Shape::Box([5.0, 5.0, 0.1]),
@@ -226,6 +248,7 @@ fn views_rendered_together_equal_each_alone() {
             color: [1.0, 1.0, 1.0, 1.0],
             pattern: Pattern::Checker,
         },
+        fixed: false,
     }];
     let lens = Lens::new(32, 24, 50.0, 0.01, 6.0);
     let cams = [
@@ -263,4 +286,97 @@ fn views_rendered_together_equal_each_alone() {
     let stats = r.last_stats();
     assert_eq!(stats.draws, 3, "one draw per camera and mesh");
     assert!(stats.triangles > 0);
+}
+
+#[test]
+fn a_camera_that_stands_still_keeps_its_fixed_items_image_with_the_same_bits() {
+    // A still camera keeps the image of the fixed items from its second frame on and draws
+    // only the moving items over it; a moving camera never does. Which path a frame takes
+    // must not show: every frame equals a fresh renderer's (which draws everything).
+    let floor = Item {
+        shape: Shape::Box([6.0, 6.0, 0.1]),
+        world_from_item: translation(1.5, 0.0, -0.3),
+        material: Material {
+            color: [1.0; 4],
+            pattern: Pattern::Checker,
+        },
+        fixed: true,
+    };
+    let desk = Item {
+        shape: Shape::Box([0.6, 1.2, 0.4]),
+        world_from_item: translation(2.0, 0.0, 0.0),
+        material: Material {
+            color: [0.7, 0.5, 0.3, 1.0],
+            pattern: Pattern::Wood,
+        },
+        fixed: true,
+    };
+    // A moving box whose front face lies in the desk's front face (x = 1.7): a depth tie
+    // the kept image must settle as drawing everything does.
+    let moving = |t: f32| {
+        [
+            Item {
+                shape: Shape::Box([0.2, 0.2, 0.2]),
+                world_from_item: translation(1.8, -0.3 + 0.15 * t, 0.05),
+                material: plain([0.1, 0.2, 0.9]),
+                fixed: false,
+            },
+            Item {
+                shape: Shape::Sphere(0.12),
+                world_from_item: translation(1.2 + 0.1 * t, 0.2, 0.1),
+                material: plain([0.9, 0.2, 0.1]),
+                fixed: false,
+            },
+        ]
+    };
+    let still = CameraSpec::look_at(
+        Lens::new(48, 40, 60.0, 0.01, 8.0),
+        [0.0, 0.0, 0.6],
+        [2.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+    );
+    let moved = |t: f32| {
+        CameraSpec::look_at(
+            Lens::new(24, 24, 70.0, 0.01, 8.0),
+            [0.5 + 0.05 * t, 0.3, 0.8],
+            [2.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+        )
+    };
+    let mut r = Renderer::new().expect("an adapter");
+    let mut kept = Vec::new();
+    for frame in 0..5 {
+        let t = frame as f32;
+        // On frame 3 the desk turns darker: its kept image is stale, so it is drawn anew.
+        let desk = if frame == 3 {
+            Item {
+                material: Material {
+                    color: [0.4, 0.3, 0.2, 1.0],
+                    pattern: Pattern::Wood,
+                },
+                ..desk
+            }
+        } else {
+            desk
+        };
+        let mut items = vec![floor, desk];
+        items.extend(moving(t));
+        let cams = [still, moved(t)];
+        let frames = r.render(&items, &cams).unwrap();
+        kept.push(r.last_stats().kept);
+        let fresh = Renderer::new().unwrap().render(&items, &cams).unwrap();
+        assert_eq!(frames, fresh, "frame {frame}");
+        assert!(
+            frames[0].rgb.iter().any(|&v| v != frames[0].rgb[0]),
+            "frame {frame} is blank"
+        );
+    }
+    // Frame 0 draws everything; frames 1-2 keep (1 builds the kept image); frame 3's desk
+    // changed, so it draws everything; frame 4 keeps again. GL never keeps (it cannot copy
+    // depth).
+    if r.identity().backend == "gl" {
+        assert_eq!(kept, [0; 5]);
+    } else {
+        assert_eq!(kept, [0, 1, 1, 0, 1]);
+    }
 }

@@ -172,7 +172,7 @@ fn bench_render(
     let [mut stepping, mut views, mut prepare, mut encode, mut submit, mut wait, mut copy, mut record, mut total] =
         std::array::from_fn(|_| Stage::default());
     let mut pixels = 0u64;
-    let mut drawn = (0, 0);
+    let mut drawn = (0, 0, 0);
     for i in 0..steps {
         let t0 = Instant::now();
         for (w, world) in worlds.iter_mut().enumerate() {
@@ -190,8 +190,9 @@ fn bench_render(
             copy_out: c,
             triangles: tris,
             draws: n_draws,
+            kept,
         } = renderer.last_stats();
-        drawn = (tris, n_draws);
+        drawn = (tris, n_draws, kept);
         stepping.add(t1 - t0);
         views.add((t2 - t1).saturating_sub(p + e + s + wt + c));
         prepare.add(p);
@@ -213,9 +214,10 @@ fn bench_render(
         }
     }
     outln!(
-        "K = {k} world(s) per submission, {steps} lockstep steps; per submission {pixels} pixels, {} triangles in {} draw calls",
+        "K = {k} world(s) per submission, {steps} lockstep steps; per submission {pixels} pixels, {} triangles in {} draw calls, {} camera(s) over their kept background",
         drawn.0,
-        drawn.1
+        drawn.1,
+        drawn.2
     );
     outln!("| stage | median ms | p90 ms | mean ms | mean ms per world-step |");
     outln!("|---|---|---|---|---|");

@@ -106,6 +106,8 @@ pub struct PlacedVisual {
     pub rgba: [f32; 4],
     /// Surface finish.
     pub finish: Finish,
+    /// On a fixed body (the floor, the desk's body, the robot's base): it never moves.
+    pub fixed: bool,
 }
 
 /// The simulated play table.

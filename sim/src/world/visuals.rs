@@ -45,6 +45,7 @@ impl World {
             world_from_visual: Pose::from_translation(Vector::new(0.0, 0.0, -0.005)),
             rgba: [1.0; 4],
             finish: Finish::Checker,
+            fixed: true,
         }];
         let all = self
             .robot_urdf
@@ -81,6 +82,7 @@ impl World {
                 world_from_visual: *self.phys.bodies[*body].position() * v.body_from_visual,
                 rgba,
                 finish,
+                fixed: self.phys.bodies[*body].is_fixed(),
             });
         }
         out

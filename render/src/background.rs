@@ -1,0 +1,119 @@
+//! Kept backgrounds: a camera that has not moved keeps the image of the items that do not move
+//! (the floor, the desk's body, the robot's base) and draws only the moving ones over it.
+//!
+//! Why the images are exactly those of drawing everything: every camera draws its fixed items
+//! before its moving ones, so after the fixed items a pass holds the same colour, linear depth
+//! and z whether they were just drawn or copied in from the kept textures, and the moving
+//! items then meet the same depth buffer either way. Which path a camera takes depends on what
+//! it rendered before, so it must not (and, by this argument, does not) show in a single bit:
+//! `render/tests/render.rs` checks it.
+//!
+//! A software rasterizer pays for every fragment, and the static camera's fixed items are most
+//! of its pixels: the floor and the desk under and behind everything (lavapipe, one core, side
+//! by side: a step with both cameras 3.3-3.5 -> 2.5-2.9 ms). A copy is a memcpy there; the
+//! alternative that works on GL too, a full-screen pass loading the three textures and writing
+//! z, was measured at 0.43 ms a step, as much as drawing the fixed items. GL's texture copies
+//! cannot read depth and its shaders cannot load a depth texture, so on GL nothing is kept.
+
+use crate::gpu::{COLOR_FORMAT, LINEAR_DEPTH_FORMAT, Z_FORMAT};
+
+/// One camera slot's kept image of its fixed items, and what it was drawn from.
+pub(crate) struct Background {
+    /// The bytes the image was drawn from ([`Kept::plan`]'s key).
+    key: Vec<u8>,
+    /// Colour, linear depth and z, as `Targets` holds them.
+    textures: [wgpu::Texture; 3],
+    pub(crate) color: wgpu::TextureView,
+    pub(crate) depth: wgpu::TextureView,
+    pub(crate) z: wgpu::TextureView,
+}
+
+impl Background {
+    fn new(device: &wgpu::Device, width: u32, height: u32) -> Self {
+        let tex = |format, label| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            })
+        };
+        let textures = [
+            tex(COLOR_FORMAT, "kept colour"),
+            tex(LINEAR_DEPTH_FORMAT, "kept linear depth"),
+            tex(Z_FORMAT, "kept z"),
+        ];
+        let [color, depth, z] = textures
+            .each_ref()
+            .map(|t| t.create_view(&Default::default()));
+        Background {
+            key: Vec::new(),
+            textures,
+            color,
+            depth,
+            z,
+        }
+    }
+
+    /// Colour, linear depth and z, for copying into a camera's targets.
+    pub(crate) fn textures(&self) -> [&wgpu::Texture; 3] {
+        self.textures.each_ref()
+    }
+}
+
+/// How one camera draws this frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Plan {
+    /// Everything in one pass: fixed items, then moving ones.
+    Whole,
+    /// The fixed items into the kept background first, then [`Plan::Reuse`].
+    Keep,
+    /// The kept background copied in, then the moving items.
+    Reuse,
+}
+
+/// A camera slot's background state: the kept image, if any, and the key of its last frame.
+#[derive(Default)]
+pub(crate) struct Kept {
+    background: Option<Background>,
+    last_key: Vec<u8>,
+}
+
+impl Kept {
+    /// Decides how a frame drawn from `key` (every byte its fixed items' image depends on)
+    /// is drawn: from the kept background when it was kept from the same key; a new one is
+    /// kept when the previous frame had this key too (the camera and its fixed items stood
+    /// still), so a camera that moves every frame never pays for keeping.
+    pub(crate) fn plan(
+        &mut self,
+        key: Vec<u8>,
+        device: &wgpu::Device,
+        (width, height): (u32, u32),
+    ) -> Plan {
+        if self.background.as_ref().is_some_and(|b| b.key == key) {
+            return Plan::Reuse;
+        }
+        if self.last_key != key {
+            self.last_key = key;
+            return Plan::Whole;
+        }
+        let background = self
+            .background
+            .get_or_insert_with(|| Background::new(device, width, height));
+        background.key = key;
+        Plan::Keep
+    }
+
+    /// The kept background (after a [`Plan::Keep`] or [`Plan::Reuse`]).
+    pub(crate) fn background(&self) -> Option<&Background> {
+        self.background.as_ref()
+    }
+}
