@@ -157,6 +157,23 @@ impl CameraSpec {
         }
     }
 
+    /// Whether any of a sphere (world centre and radius) may be inside the view frustum. False
+    /// only when all of it is outside one of the six planes, with a margin for rounding, so a
+    /// sphere it refuses holds nothing the camera would draw a fragment of.
+    pub(crate) fn may_see(&self, centre: Vec3, radius: f32) -> bool {
+        let c = self.view().transform_point3(centre);
+        let r = radius * 1.01 + 1e-3;
+        let depth = -c.z;
+        if depth + r < self.near || depth - r > self.far {
+            return false;
+        }
+        let ty = (0.5 * self.fov_y_deg.to_radians()).tan();
+        let tx = ty * self.width as f32 / self.height as f32;
+        // Distance outside a side plane through the eye: (|x| - depth * t) / sqrt(1 + t^2).
+        let outside = |v: f32, t: f32| (v.abs() - depth * t) / (1.0 + t * t).sqrt() > r;
+        !(outside(c.x, tx) || outside(c.y, ty))
+    }
+
     /// The pixel (column, row; top-left origin, pixel centres at .5) a world point projects to,
     /// and its depth along the optical axis.
     pub fn project(&self, p: [f32; 3]) -> Option<([f32; 2], f32)> {
@@ -202,6 +219,29 @@ mod tests {
             "{:?}",
             g.intrinsics()
         );
+    }
+
+    #[test]
+    fn a_sphere_is_seen_unless_wholly_outside_one_plane() {
+        let c = CameraSpec::look_at(
+            Lens::new(40, 20, 60.0, 0.1, 5.0),
+            [0.0; 3],
+            [1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+        );
+        // In front; behind the eye; beyond the far plane; nearer than the near plane.
+        assert!(c.may_see(Vec3::new(2.0, 0.0, 0.0), 0.1));
+        assert!(!c.may_see(Vec3::new(-1.0, 0.0, 0.0), 0.5));
+        assert!(!c.may_see(Vec3::new(5.5, 0.0, 0.0), 0.4));
+        assert!(c.may_see(Vec3::new(5.5, 0.0, 0.0), 0.6));
+        assert!(!c.may_see(Vec3::new(0.02, 0.0, 0.0), 0.01));
+        // The vertical half angle is 30 degrees: at depth 2 the top plane is at z = 1.155; a
+        // sphere of radius 0.1 is outside it from z = 1.155 + 0.1 / cos(30) = 1.27 on.
+        assert!(c.may_see(Vec3::new(2.0, 0.0, 1.25), 0.1));
+        assert!(!c.may_see(Vec3::new(2.0, 0.0, 1.30), 0.1));
+        // The image is twice as wide, so the side planes are wider (tan = 1.155).
+        assert!(c.may_see(Vec3::new(2.0, -2.3, 0.0), 0.1));
+        assert!(!c.may_see(Vec3::new(2.0, -2.6, 0.0), 0.1));
     }
 
     #[test]

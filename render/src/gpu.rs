@@ -64,6 +64,18 @@ struct GpuMesh {
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
     count: u32,
+    /// A sphere (centre, radius) around every vertex, for culling.
+    bound: (glam::Vec3, f32),
+}
+
+/// An item as an instance of a unit mesh, with the world sphere around it.
+struct Placed {
+    mesh: MeshId,
+    pattern: Pattern,
+    fixed: bool,
+    instance: Instance,
+    centre: glam::Vec3,
+    radius: f32,
 }
 
 struct Targets {
@@ -87,7 +99,7 @@ impl Targets {
     }
 }
 
-/// A view's draw calls: its fixed items' first, then its moving items'.
+/// A camera's draw calls: its fixed items' first, then its moving items'.
 #[derive(Default)]
 struct ViewDraws {
     fixed: Vec<Draw>,
@@ -359,10 +371,28 @@ impl Renderer {
                 contents: bytemuck::cast_slice(&mesh.indices),
                 usage: wgpu::BufferUsages::INDEX,
             });
+        let (lo, hi) = mesh.vertices.iter().fold(
+            (glam::Vec3::splat(f32::MAX), glam::Vec3::splat(f32::MIN)),
+            |(lo, hi), v| {
+                let p = glam::Vec3::from(v.position);
+                (lo.min(p), hi.max(p))
+            },
+        );
+        let centre = if mesh.vertices.is_empty() {
+            glam::Vec3::ZERO
+        } else {
+            0.5 * (lo + hi)
+        };
+        let radius = mesh
+            .vertices
+            .iter()
+            .map(|v| (glam::Vec3::from(v.position) - centre).length())
+            .fold(0.0, f32::max);
         self.meshes.push(GpuMesh {
             vertices,
             indices,
             count: mesh.indices.len() as u32,
+            bound: (centre, radius),
         });
         MeshId(self.meshes.len() - 1)
     }
@@ -511,17 +541,34 @@ impl Renderer {
                 return Err(RenderError::Camera { index, message });
             }
         }
-        // Each view's fixed items, then its moving items, each grouped by mesh in
-        // first-appearance order (so draw order is deterministic); all views' groups in one
-        // instance buffer.
+        // Every camera of every view gets its own slot: targets, uniform, draw calls and a
+        // region of the readback buffer (colour then depth, rows padded to wgpu's copy
+        // alignment).
+        let slots: Vec<(usize, CameraSpec)> = views
+            .iter()
+            .enumerate()
+            .flat_map(|(v, view)| view.cameras.iter().map(move |c| (v, *c)))
+            .collect();
+        // Each camera draws the items it may see (a software rasterizer shades the vertices of
+        // what is then clipped away), its fixed items first, then its moving items, each
+        // grouped by mesh in first-appearance order (so draw order is deterministic); all
+        // cameras' draws in one instance buffer.
+        let placed: Vec<Vec<Placed>> = views
+            .iter()
+            .map(|v| v.items.iter().map(|i| self.place(i)).collect())
+            .collect();
         let mut flat: Vec<Instance> = Vec::new();
-        let mut draws: Vec<ViewDraws> = Vec::with_capacity(views.len());
-        for view in views {
-            let eye = glam::Vec3::from(view.cameras.first().map_or([0.0; 3], |c| c.eye));
+        let mut draws: Vec<ViewDraws> = Vec::with_capacity(slots.len());
+        for (v, c) in &slots {
+            let seen: Vec<&Placed> = placed[*v]
+                .iter()
+                .filter(|p| c.may_see(p.centre, p.radius))
+                .collect();
+            let eye = glam::Vec3::from(c.eye);
             let mut list = ViewDraws::default();
             for (fixed, into) in [(true, &mut list.fixed), (false, &mut list.moving)] {
-                let items = view.items.iter().filter(|i| i.fixed == fixed);
-                *into = self.batch(items, eye, &mut flat);
+                let items = seen.iter().copied().filter(|p| p.fixed == fixed);
+                *into = batch(items, eye, &mut flat);
             }
             draws.push(list);
         }
@@ -541,13 +588,6 @@ impl Renderer {
         }
         let prepared = Instant::now();
 
-        // Every camera of every view gets its own slot: targets, uniform and a region of the
-        // readback buffer (colour then depth, rows padded to wgpu's copy alignment).
-        let slots: Vec<(usize, CameraSpec)> = views
-            .iter()
-            .enumerate()
-            .flat_map(|(v, view)| view.cameras.iter().map(move |c| (v, *c)))
-            .collect();
         let mut offsets = Vec::with_capacity(slots.len());
         let mut size = 0u64;
         for (slot, (_, c)) in slots.iter().enumerate() {
@@ -570,7 +610,7 @@ impl Renderer {
             };
             self.queue
                 .write_buffer(&self.uniforms[slot].0, 0, bytemuck::bytes_of(&u));
-            let key = background_key(&u, c, &draws[*v].fixed, &flat);
+            let key = background_key(&u, c, &draws[slot].fixed, &flat);
             let t = &mut self.targets[slot];
             let size = (t.width, t.height);
             plans.push(if self.keeps {
@@ -587,10 +627,10 @@ impl Renderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("frame"),
             });
-        for (slot, (v, c)) in slots.iter().enumerate() {
+        for (slot, (_, c)) in slots.iter().enumerate() {
             let t = &self.targets[slot];
             let uniform = &self.uniforms[slot].1;
-            let d = &draws[*v];
+            let d = &draws[slot];
             let target = Attachments {
                 color: &t.color_view,
                 depth: &t.depth_view,
@@ -691,9 +731,9 @@ impl Renderer {
         // What was drawn: a camera over its kept background drew only its moving items.
         let drawn: Vec<&Draw> = slots
             .iter()
+            .zip(&draws)
             .zip(&plans)
-            .flat_map(|((v, _), plan)| {
-                let d = &draws[*v];
+            .flat_map(|((_, d), plan)| {
                 let fixed = if *plan == Plan::Reuse {
                     &[][..]
                 } else {
@@ -718,52 +758,23 @@ impl Renderer {
         Ok(out)
     }
 
-    /// Draw calls for `items`, their instances appended to `flat`. A mesh's instances are
-    /// drawn plain first, then wood, then the checker floor, each front to back from `eye`
-    /// (the view's first camera; a stable sort, so equally far items keep item order). A
-    /// software rasterizer pays for every fragment it shades and skips those already hidden:
-    /// the floor, the first item and behind everything, was shaded under the whole desk before
-    /// the desk covered it (rasterize + map 3.0 -> 2.55 ms per world-step on lavapipe,
-    /// measured side by side), and front to back saves another ~12% of it. Depth ties so go to
-    /// plain over wood over the floor, then to the nearer item, then to the item listed first.
-    /// One run per pattern: primitives rasterize in draw order, so the images equal those of
-    /// one draw.
-    fn batch<'i>(
-        &mut self,
-        items: impl Iterator<Item = &'i Item>,
-        eye: glam::Vec3,
-        flat: &mut Vec<Instance>,
-    ) -> Vec<Draw> {
-        let mut batches: Vec<(MeshId, Vec<(Pattern, Instance)>)> = Vec::new();
-        for item in items {
-            let (mesh, inst) = self.instance(item);
-            let inst = (item.material.pattern, inst);
-            match batches.iter_mut().find(|(m, _)| *m == mesh) {
-                Some((_, v)) => v.push(inst),
-                None => batches.push((mesh, vec![inst])),
-            }
+    /// An item as an instance of a unit mesh, with the world sphere around it.
+    fn place(&mut self, item: &Item) -> Placed {
+        let (mesh, instance) = self.instance(item);
+        let model = Mat4::from_cols_array(&instance.model);
+        let (centre, radius) = self.meshes[mesh.0].bound;
+        let scale = [model.x_axis, model.y_axis, model.z_axis]
+            .iter()
+            .map(|a| a.truncate().length())
+            .fold(0.0, f32::max);
+        Placed {
+            mesh,
+            pattern: item.material.pattern,
+            fixed: item.fixed,
+            instance,
+            centre: model.transform_point3(centre),
+            radius: radius * scale,
         }
-        let mut list = Vec::with_capacity(batches.len());
-        for (mesh, mut insts) in batches {
-            let dist = |i: &Instance| {
-                (glam::Vec3::new(i.model[12], i.model[13], i.model[14]) - eye).length_squared()
-            };
-            insts.sort_by(|(pa, a), (pb, b)| {
-                pipeline_index(*pa)
-                    .cmp(&pipeline_index(*pb))
-                    .then(dist(a).total_cmp(&dist(b)))
-            });
-            for run in insts.chunk_by(|a, b| a.0 == b.0) {
-                let first = flat.len() as u32;
-                flat.extend(run.iter().map(|(_, inst)| *inst));
-                list.push(Draw {
-                    mesh,
-                    pattern: run[0].0,
-                    instances: first..flat.len() as u32,
-                });
-            }
-        }
-        list
     }
 
     /// An item as an instance of a unit mesh.
@@ -873,6 +884,52 @@ impl Renderer {
     }
 }
 
+/// Draw calls for `items`, their instances appended to `flat`. A mesh's instances are
+/// drawn plain first, then wood, then the checker floor, each front to back from `eye`
+/// (the camera's; a stable sort, so equally far items keep item order). A
+/// software rasterizer pays for every fragment it shades and skips those already hidden:
+/// the floor, the first item and behind everything, was shaded under the whole desk before
+/// the desk covered it (rasterize + map 3.0 -> 2.55 ms per world-step on lavapipe,
+/// measured side by side), and front to back saves another ~12% of it. Depth ties so go to
+/// plain over wood over the floor, then to the nearer item, then to the item listed first.
+/// One run per pattern: primitives rasterize in draw order, so the images equal those of
+/// one draw.
+fn batch<'i>(
+    items: impl Iterator<Item = &'i Placed>,
+    eye: glam::Vec3,
+    flat: &mut Vec<Instance>,
+) -> Vec<Draw> {
+    let mut batches: Vec<(MeshId, Vec<(Pattern, Instance)>)> = Vec::new();
+    for p in items {
+        let inst = (p.pattern, p.instance);
+        match batches.iter_mut().find(|(m, _)| *m == p.mesh) {
+            Some((_, v)) => v.push(inst),
+            None => batches.push((p.mesh, vec![inst])),
+        }
+    }
+    let mut list = Vec::with_capacity(batches.len());
+    for (mesh, mut insts) in batches {
+        let dist = |i: &Instance| {
+            (glam::Vec3::new(i.model[12], i.model[13], i.model[14]) - eye).length_squared()
+        };
+        insts.sort_by(|(pa, a), (pb, b)| {
+            pipeline_index(*pa)
+                .cmp(&pipeline_index(*pb))
+                .then(dist(a).total_cmp(&dist(b)))
+        });
+        for run in insts.chunk_by(|a, b| a.0 == b.0) {
+            let first = flat.len() as u32;
+            flat.extend(run.iter().map(|(_, inst)| *inst));
+            list.push(Draw {
+                mesh,
+                pattern: run[0].0,
+                instances: first..flat.len() as u32,
+            });
+        }
+    }
+    list
+}
+
 /// Every byte a camera's image of its fixed items depends on: its uniform (view, projection,
 /// light), size and far plane, and each fixed draw's mesh, pattern and instances.
 fn background_key(u: &CameraUniform, c: &CameraSpec, fixed: &[Draw], flat: &[Instance]) -> Vec<u8> {
@@ -893,16 +950,22 @@ fn background_key(u: &CameraUniform, c: &CameraSpec, fixed: &[Draw], flat: &[Ins
 /// A camera's mapped colour and depth rows (padded) as a frame.
 fn copy_out(t: &Targets, data: &[u8]) -> Frame {
     let (w, h, row) = (t.width as usize, t.height as usize, t.padded_row as usize);
-    let mut rgb = Vec::with_capacity(w * h * 3);
-    let mut depth = Vec::with_capacity(w * h);
-    for y in 0..h {
+    // Written into sized buffers row by row (not pushed pixel by pixel), so the loops compile
+    // to tight loops: 0.12 -> 0.05 ms for both CALVIN cameras on one core.
+    let mut rgb = vec![0u8; w * h * 3];
+    let mut depth = vec![0f32; w * h];
+    for (y, (rgb_row, depth_row)) in rgb
+        .chunks_exact_mut(w * 3)
+        .zip(depth.chunks_exact_mut(w))
+        .enumerate()
+    {
         let c = &data[y * row..y * row + w * 4];
-        for px in c.chunks_exact(4) {
-            rgb.extend_from_slice(&px[..3]);
+        for (to, px) in rgb_row.chunks_exact_mut(3).zip(c.chunks_exact(4)) {
+            to.copy_from_slice(&px[..3]);
         }
         let d = &data[(h + y) * row..(h + y) * row + w * 4];
-        for px in d.chunks_exact(4) {
-            depth.push(f32::from_le_bytes([px[0], px[1], px[2], px[3]]));
+        for (to, px) in depth_row.iter_mut().zip(d.chunks_exact(4)) {
+            *to = f32::from_le_bytes([px[0], px[1], px[2], px[3]]);
         }
     }
     Frame {

@@ -284,7 +284,9 @@ fn views_rendered_together_equal_each_alone() {
         .unwrap();
     assert_eq!(together, vec![alone_a, alone_b]);
     let stats = r.last_stats();
-    assert_eq!(stats.draws, 3, "one draw per camera and mesh");
+    // One draw per camera and mesh it may see: view a's second camera, looking down on the
+    // checker from above the origin, has the cylinder 1.5 m to its side, out of view.
+    assert_eq!(stats.draws, 2, "one draw per camera and mesh in view");
     assert!(stats.triangles > 0);
 }
 
@@ -379,4 +381,57 @@ fn a_camera_that_stands_still_keeps_its_fixed_items_image_with_the_same_bits() {
     } else {
         assert_eq!(kept, [0, 1, 1, 0, 1]);
     }
+}
+
+#[test]
+fn items_out_of_view_are_not_drawn_and_items_half_in_view_are() {
+    let cam = [CameraSpec::look_at(
+        Lens::new(40, 30, 50.0, 0.05, 6.0),
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+    )];
+    // A box whose centre is out of the image to the left but whose right part reaches in;
+    // a long box from behind the camera to 1 m in front of it (its centre behind the eye).
+    let edge = Item {
+        shape: Shape::Box([0.4, 2.0, 0.3]),
+        world_from_item: translation(2.0, 1.7, 0.0),
+        material: plain([0.0, 1.0, 0.0]),
+        fixed: false,
+    };
+    let through = Item {
+        shape: Shape::Box([3.0, 0.1, 0.1]),
+        world_from_item: translation(-0.4, 0.0, -0.1),
+        material: plain([1.0, 0.0, 0.0]),
+        fixed: false,
+    };
+    let out_of_view = [
+        translation(-3.0, 0.0, 0.0),
+        translation(8.0, 0.0, 0.0),
+        translation(2.0, 5.0, 0.0),
+        translation(2.0, 0.0, -4.0),
+    ]
+    .map(|t| Item {
+        shape: Shape::Sphere(0.3),
+        world_from_item: t,
+        material: plain([0.0, 0.0, 1.0]),
+        fixed: false,
+    });
+    let mut r = Renderer::new().expect("an adapter");
+    let f = &r.render(&[edge, through], &cam).unwrap()[0];
+    let seen = r.last_stats();
+    let px = |x: usize, y: usize| f.rgb[(y * 40 + x) * 3..(y * 40 + x) * 3 + 3].to_vec();
+    // The edge box shows at the left border, the long box below the centre.
+    assert!(px(0, 15)[1] > 100 && px(0, 15)[0] < 30, "{:?}", px(0, 15));
+    assert!(
+        px(20, 26)[0] > 100 && px(20, 26)[1] < 30,
+        "{:?}",
+        px(20, 26)
+    );
+    let mut all = vec![edge, through];
+    all.extend(out_of_view);
+    let g = &r.render(&all, &cam).unwrap()[0];
+    assert_eq!(f, g);
+    let stats = r.last_stats();
+    assert_eq!((stats.draws, stats.triangles), (seen.draws, seen.triangles));
 }
