@@ -147,16 +147,23 @@ impl VecWorld {
             .map(|(_, w)| w)
             .collect();
         let per_thread = work.len().div_ceil(self.threads).max(1);
+        let step_all = |chunk: &mut [(&mut World, Action)]| {
+            for (world, action) in chunk.iter_mut() {
+                world.step(action);
+            }
+        };
         py.allow_threads(|| {
-            std::thread::scope(|s| {
-                for chunk in work.chunks_mut(per_thread) {
-                    s.spawn(move || {
-                        for (world, action) in chunk.iter_mut() {
-                            world.step(action);
-                        }
-                    });
-                }
-            })
+            if work.len() <= per_thread {
+                // One thread's worth: stepped here, not on a thread spawned for it (a spawn
+                // and join cost 0.03-0.1 ms a step, a few percent of a world-step).
+                step_all(&mut work);
+            } else {
+                std::thread::scope(|s| {
+                    for chunk in work.chunks_mut(per_thread) {
+                        s.spawn(move || step_all(chunk));
+                    }
+                })
+            }
         });
         Ok(())
     }
