@@ -398,10 +398,12 @@ pub struct Chain {
 /// Whether `tasks` can be done in order from `state`: exactly one applicable branch each, and
 /// all categories distinct.
 pub fn valid_chain(table: &TaskTable, state: &SymState, tasks: &[&Task]) -> bool {
-    let mut cats: Vec<u32> = tasks.iter().map(|t| t.category).collect();
-    cats.sort_unstable();
-    cats.dedup();
-    if cats.len() != tasks.len() {
+    // Pairwise, not sorted into a vector: the generator asks this of ~200 draws per chain.
+    let distinct = tasks
+        .iter()
+        .enumerate()
+        .all(|(i, a)| tasks[..i].iter().all(|b| b.category != a.category));
+    if !distinct {
         return false;
     }
     let _ = table;
@@ -441,9 +443,22 @@ pub fn generate(table: &TaskTable, n: usize, seed: u64) -> Vec<Chain> {
             let count = base + usize::from(i < extra);
             let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, i as u64));
             let mut out = Vec::with_capacity(count);
+            // Five distinct tasks as `choose_multiple` draws them (the same indices from the
+            // same stream), into an array: rejection sampling makes ~200 draws per chain, and
+            // a vector each was a fifth of the generator's time.
+            let amount = table.tasks.len().min(5);
+            // A table without tasks has no chains to give.
+            let Some(first) = table.tasks.first() else {
+                return out;
+            };
             while out.len() < count {
-                let picked: Vec<&Task> = table.tasks.choose_multiple(&mut rng, 5).collect();
-                if valid_chain(table, state, &picked) {
+                let mut drawn = [first; 5];
+                let indices = rand::seq::index::sample(&mut rng, table.tasks.len(), amount);
+                for (slot, i) in drawn.iter_mut().zip(indices) {
+                    *slot = &table.tasks[i];
+                }
+                let picked = &drawn[..amount];
+                if valid_chain(table, state, picked) {
                     out.push(Chain {
                         state: *state,
                         tasks: picked.iter().map(|t| t.name.clone()).collect(),

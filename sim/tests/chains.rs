@@ -50,6 +50,21 @@ fn the_default_list_is_valid_seeded_and_covers_every_task() {
     assert_eq!(chains::generate(table, 50, 0), a[..50].to_vec());
 }
 
+/// The generated lists are pinned: every evaluation, golden result and published number is
+/// made on them, so a faster generator must draw exactly the same chains.
+#[test]
+fn the_generated_lists_are_pinned() {
+    let table = TaskTable::bundled();
+    let hash = |seed| {
+        let list = chains::generate(table, 1000, seed);
+        playtable_sim::hash::Fnv1a::default()
+            .part(serde_json::to_string(&list).unwrap().as_bytes())
+            .hex()
+    };
+    assert_eq!(hash(0), "add329f086bcd555");
+    assert_eq!(hash(7), "2672e13e1ab20dd3");
+}
+
 #[test]
 fn preconditions_and_effects() {
     let table = TaskTable::bundled();
