@@ -286,6 +286,14 @@ fn doctor_and_render_work_on_this_machine() {
         out.contains("adapter:") && out.contains("backend:") && out.contains("rendering works"),
         "{out}"
     );
+    // doctor renders one state again and again, so both cameras stand still and keep their
+    // fixed items' image; on GL nothing is kept.
+    let keeps = if out.contains("backend:  gl") {
+        "kept backgrounds: none on GL"
+    } else {
+        "kept backgrounds: 2 of 2 cameras stand still"
+    };
+    assert!(out.contains(keeps), "{out}");
     let dir = tempfile::tempdir().unwrap();
     let o = playtable(&[
         "render",

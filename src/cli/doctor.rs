@@ -58,5 +58,16 @@ fn doctor(spec: &str) -> Result<()> {
         );
     }
     outln!("rendering works: first frame {:.1} ms, then {per:.2} ms per frame (all cameras, colour + depth read back)", first.as_secs_f64() * 1e3);
+    let kept = env.renderer().map_or(0, |r| r.last_stats().kept);
+    if kept > 0 {
+        outln!(
+            "kept backgrounds: {kept} of {} cameras stand still and draw only what moves over their fixed items' kept image",
+            images.len()
+        );
+    } else if id.backend == "gl" {
+        outln!("kept backgrounds: none on GL (its texture copies cannot read depth); Vulkan renders a step with cameras faster (`scripts/setup.sh` installs Mesa's lavapipe)");
+    } else {
+        outln!("kept backgrounds: none (no camera stood still)");
+    }
     Ok(())
 }
