@@ -3,7 +3,10 @@
 (tests/fixtures/calvin/, see its README) in playtable from the same reset and prints each
 stream's worst difference from CALVIN's own trajectory, with the tolerances issue #16 sets.
 
-    python3 scripts/fidelity.py [--playtable target/release/playtable] [--json]
+    python3 scripts/fidelity.py [--playtable target/release/playtable] [--scene D] [--json]
+
+`--scene` takes a scene file too: a copy of scenes/calvin_D.toml with other physics settings
+shows what those settings do to the agreement with CALVIN.
 
 Standard library only. Exit status 1 when a stream is outside its tolerance. Tolerances:
 TCP within 2 mm at every step on the free-space streams (trans_x, rot_z, step_x,
@@ -36,11 +39,11 @@ def read_lines(path):
         return [json.loads(line) for line in f if line.strip()]
 
 
-def compare(binary, name, tmp):
+def compare(binary, scene, name, tmp):
     folder = FIXTURES / name
     out = Path(tmp) / f"{name}.jsonl"
     subprocess.run(
-        [binary, "rollout", "--scene", "D", "--reset", str(FIXTURES / "reset_state6.json"),
+        [binary, "rollout", "--scene", scene, "--reset", str(FIXTURES / "reset_state6.json"),
          "--actions", str(folder / "actions.jsonl"), "--out", str(out)],
         check=True, capture_output=True)
     calvin = {c["step"]: c for c in read_lines(folder / "calvin.jsonl")}
@@ -79,10 +82,11 @@ def compare(binary, name, tmp):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--playtable", default=str(ROOT / "target" / "release" / "playtable"))
+    ap.add_argument("--scene", default="D", help="bundled scene name or scene file (default D)")
     ap.add_argument("--json", action="store_true", help="print one JSON object per stream")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [compare(args.playtable, n, tmp) for n in STREAMS]
+        rows = [compare(args.playtable, args.scene, n, tmp) for n in STREAMS]
     if args.json:
         for r in rows:
             print(json.dumps(r))
