@@ -156,16 +156,23 @@ class VectorEnv(gym.vector.VectorEnv):
                 f"worlds {ended} ended their episodes and autoreset is disabled: "
                 "reset them first with reset(options={'reset_mask': mask})"
             )
-        stepped = ~self._autoreset
-        for i in np.flatnonzero(self._autoreset):
-            self._reset_world(int(i), None)
-        self._vec.step("cartesian_rel", np.ascontiguousarray(actions), stepped.tolist())
-        self._elapsed[stepped] += 1
-        done, info = self._judge()
-        done &= stepped
+        if self._autoreset.any():
+            stepped = ~self._autoreset
+            for i in np.flatnonzero(self._autoreset):
+                self._reset_world(int(i), None)
+            self._vec.step("cartesian_rel", np.ascontiguousarray(actions), stepped.tolist())
+            self._elapsed[stepped] += 1
+            done, info = self._judge()
+            done &= stepped
+            truncated = stepped & (self._elapsed >= self._max_steps)
+        else:
+            # Every world steps (the common case): no mask to build, index or apply.
+            self._vec.step("cartesian_rel", np.ascontiguousarray(actions))
+            self._elapsed += 1
+            done, info = self._judge()
+            truncated = self._elapsed >= self._max_steps
         rewards = done.astype(np.float64)
         terminated = done
-        truncated = stepped & (self._elapsed >= self._max_steps)
         ended = terminated | truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP and ended.any():
             final_obs, final_info = self._obs(), info

@@ -186,22 +186,36 @@ impl VecWorld {
             return Ok(out);
         };
         let refs: Vec<&World> = self.worlds.iter().collect();
-        let images = render_worlds(renderer, &refs).map_err(runtime_error)?;
+        let mut images = render_worlds(renderer, &refs).map_err(runtime_error)?;
         let rgb = PyDict::new(py);
         let depth = PyDict::new(py);
         let n = images.len();
-        for (c, first) in images[0].iter().enumerate() {
-            let (w, h) = (first.frame.width as usize, first.frame.height as usize);
-            let mut colours = Vec::with_capacity(n * h * w * 3);
-            let mut depths = Vec::with_capacity(n * h * w);
-            for world in &images {
+        let cameras: Vec<(String, usize, usize)> = images[0]
+            .iter()
+            .map(|c| {
+                (
+                    c.name.clone(),
+                    c.frame.width as usize,
+                    c.frame.height as usize,
+                )
+            })
+            .collect();
+        for (c, (name, w, h)) in cameras.into_iter().enumerate() {
+            // The first world's buffers become the batch's (taken, not copied: with one world
+            // that is the whole batch); the others are appended to them.
+            let first = &mut images[0][c].frame;
+            let mut colours = std::mem::take(&mut first.rgb);
+            let mut depths = std::mem::take(&mut first.depth);
+            colours.reserve_exact((n - 1) * h * w * 3);
+            depths.reserve_exact((n - 1) * h * w);
+            for world in &images[1..] {
                 colours.extend_from_slice(&world[c].frame.rgb);
                 depths.extend_from_slice(&world[c].frame.depth);
             }
             let colours = Array4::from_shape_vec((n, h, w, 3), colours).map_err(runtime_error)?;
             let depths = Array3::from_shape_vec((n, h, w), depths).map_err(runtime_error)?;
-            rgb.set_item(format!("rgb_{}", first.name), colours.into_pyarray(py))?;
-            depth.set_item(format!("depth_{}", first.name), depths.into_pyarray(py))?;
+            rgb.set_item(format!("rgb_{name}"), colours.into_pyarray(py))?;
+            depth.set_item(format!("depth_{name}"), depths.into_pyarray(py))?;
         }
         out.set_item("rgb_obs", rgb)?;
         out.set_item("depth_obs", depth)?;
