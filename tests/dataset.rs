@@ -155,6 +155,16 @@ fn frames_hold_calvins_keys_shapes_and_ranges() {
         assert!(rel.iter().all(|v| (-1.0..=1.0).contains(v)), "{rel:?}");
         assert!(rel[6] == 1.0 || rel[6] == -1.0);
     }
+    // The folder carries the task table its labels use, in the runtime's order.
+    let text = std::fs::read_to_string(dir.join("tasks.json")).unwrap();
+    let tasks: Vec<serde_json::Value> = serde_json::from_str(&text).unwrap();
+    let names: Vec<&str> = tasks.iter().map(|t| t["name"].as_str().unwrap()).collect();
+    let table: Vec<&str> = playtable::sim::TaskTable::bundled()
+        .tasks
+        .iter()
+        .map(|t| t.name.as_str())
+        .collect();
+    assert_eq!(names, table);
 }
 
 /// Replaying a chain's `rel_actions` from its start state gives every frame's state bit for

@@ -21,18 +21,19 @@ TASKS = 34
 
 
 def task_names(dataset: Path) -> list:
-    """The task table's order (what `task_index` means to the runtime)."""
+    """The task table's order (what `task_index` means to the runtime): the folder's own
+    `tasks.json` (`playtable dataset` writes it), else playtable's Python package."""
+    path = dataset / "tasks.json"
+    if path.exists():
+        # `playtable tasks list --json` writes one object per task, in the runtime's order.
+        return [t["name"] if isinstance(t, dict) else t for t in json.loads(path.read_text())]
     try:
         import playtable
 
         return [t["name"] for t in playtable.tasks()]
     except ImportError:
-        path = dataset / "tasks.json"
-        if path.exists():
-            # `playtable tasks list --json` writes one object per task, in the runtime's order.
-            return [t["name"] if isinstance(t, dict) else t for t in json.loads(path.read_text())]
-        sys.exit("needs playtable's Python package (for the task order), or DATASET/tasks.json "
-                 "(`playtable tasks list --json`)")
+        sys.exit(f"{path}: missing (datasets written before it was added: "
+                 "`playtable tasks list --json > DATASET/tasks.json`), and no playtable package")
 
 
 def subtasks(dataset: Path, split: str, names: list, limit_chains=None):

@@ -12,6 +12,7 @@
 //! DIR/validation/...                     the same for the last --validation chains
 //! DIR/dataset.json                       what was written: frames, windows, failures
 //! DIR/subtasks.jsonl                     every subtask attempted: split, frames, task, outcome
+//! DIR/tasks.json                         the task table the data was labelled with
 //! ```
 
 use std::collections::BTreeMap;
@@ -313,6 +314,15 @@ pub fn finish(
         report.splits.insert(split.dir().to_string(), sr);
     }
     write_file(&dir.join("subtasks.jsonl"), subtasks.as_bytes())?;
+    // The table the subtasks were judged by, in its order (a policy's one-hot task index), as
+    // `playtable tasks list --json` prints it: a training script needs only the folder.
+    let tasks = serde_json::to_string_pretty(&TaskTable::bundled().tasks).map_err(|e| {
+        DatasetError::BadFile {
+            path: dir.join("tasks.json"),
+            message: e.to_string(),
+        }
+    })?;
+    write_file(&dir.join("tasks.json"), tasks.as_bytes())?;
     let text = serde_json::to_string_pretty(&report).map_err(|e| DatasetError::BadFile {
         path: dir.join("dataset.json"),
         message: e.to_string(),
