@@ -19,5 +19,5 @@ cargo test --workspace --exclude playtable-python --locked
 ./scripts/python-test.sh
 # report.html in a real browser (headless chromium).
 ./scripts/report-test.sh
-# The committed learned baseline must keep its score on a fixed chain subset.
+# The committed learned baselines must keep their scores on fixed chain subsets.
 ./scripts/baseline-gate.sh
