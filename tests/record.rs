@@ -142,6 +142,8 @@ fn a_recorded_rollout_holds_every_message_with_its_schema() {
                     .collect();
                 for want in [
                     "robot/panda_link0",
+                    "robot/panda_hand",
+                    "robot/tcp",
                     "desk/drawer_link",
                     "block/red",
                     "camera/static",

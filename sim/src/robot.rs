@@ -17,10 +17,12 @@ pub struct Robot {
     pub arm: [MultibodyJointHandle; 7],
     /// Finger joints (the second is coupled to the first).
     pub fingers: [MultibodyJointHandle; 2],
-    /// The rapier body the IK drives.
+    /// The rapier body the IK drives: the hand's, which is the last arm link's when the
+    /// URDF welds the hand to it (fixed joints are folded, see `urdf`).
     pub hand_body: RigidBodyHandle,
     hand_link_id: usize,
-    hand_from_tcp: Pose,
+    /// The TCP in `hand_body`'s frame.
+    body_from_tcp: Pose,
     /// Controller gains and limits.
     pub control: RobotControl,
     /// The integrated relative-action target: TCP position.
@@ -80,7 +82,7 @@ impl Robot {
             urdf.joint(&control.finger_joints[0])?,
             urdf.joint(&control.finger_joints[1])?,
         ];
-        let (hand_body, body_from_hand) = urdf.frame(&control.hand_link)?;
+        let (hand_body, _) = urdf.frame(&control.hand_link)?;
         let (tcp_body, body_from_tcp) = urdf.frame(&control.tcp_link)?;
         if tcp_body != hand_body {
             return Err(crate::SimError::Urdf {
@@ -91,7 +93,6 @@ impl Robot {
                 ),
             });
         }
-        let hand_from_tcp = body_from_hand.inverse() * body_from_tcp;
         let hand_link_id = world
             .multibody_joints
             .rigid_body_link(hand_body)
@@ -138,7 +139,7 @@ impl Robot {
             fingers,
             hand_body,
             hand_link_id,
-            hand_from_tcp,
+            body_from_tcp,
             control: control.clone(),
             target_position: Vector::ZERO,
             target_euler: [0.0; 3],
@@ -181,8 +182,8 @@ impl Robot {
 
     /// Measured TCP pose.
     pub fn tcp(&self, world: &PhysicsWorld) -> TcpPose {
-        let world_from_hand = *world.bodies[self.hand_body].position();
-        let world_from_tcp = world_from_hand * self.hand_from_tcp;
+        let world_from_body = *world.bodies[self.hand_body].position();
+        let world_from_tcp = world_from_body * self.body_from_tcp;
         TcpPose {
             position: world_from_tcp.translation,
             rotation: world_from_tcp.rotation,
@@ -318,7 +319,7 @@ impl Robot {
                     jacobian.column_mut(col).fill(0.0);
                 }
             }
-            let tcp = hand * self.hand_from_tcp;
+            let tcp = hand * self.body_from_tcp;
             // v_tcp = v_com + ω × r = v_com + [r]ₓᵀ ω, r from the centre of mass to the TCP.
             let r = tcp.translation - hand * local_com;
             let r_cross_tr = na::Matrix3::new(0.0, r.z, -r.y, -r.z, 0.0, r.x, r.y, -r.x, 0.0);

@@ -12,6 +12,8 @@ use rapier3d_urdf::{UrdfLoaderOptions, UrdfMultibodyOptions, UrdfRobot};
 use crate::error::{Result, SimError};
 use crate::math::pose_from_xyz_rpy;
 
+mod fold;
+
 /// A primitive or mesh shape of a visual.
 #[derive(Debug, Clone, PartialEq)]
 pub enum VisualGeometry {
@@ -54,9 +56,11 @@ pub struct Visual {
 pub struct LoadedUrdf {
     /// The file it came from (for messages).
     pub path: PathBuf,
-    /// Link name -> rapier body, for links that became bodies.
+    /// Link name -> rapier body, for links that became bodies (a link welded to its parent by
+    /// a fixed joint is folded into the parent's body: see `frames`).
     pub bodies: BTreeMap<String, RigidBodyHandle>,
-    /// Link name -> its colliders.
+    /// Link name -> its colliders (a folded link's are on its parent's body, filed here under
+    /// its own name).
     pub colliders: BTreeMap<String, Vec<ColliderHandle>>,
     /// Joint name -> multibody joint handle (moving and fixed joints that were kept).
     pub joints: BTreeMap<String, MultibodyJointHandle>,
@@ -386,16 +390,17 @@ pub fn insert(
         collider_blueprint,
         ..Default::default()
     };
-    let urdf_robot = UrdfRobot::from_robot(robot, options, Path::new("."));
+    let folded = fold::fold_fixed_joints(robot);
+    let urdf_robot = UrdfRobot::from_robot(&folded.robot, options, Path::new("."));
     let link_names: Vec<String> = urdf_robot
         .links
         .iter()
-        .map(|l| robot.links[l.urdf_link_index].name.clone())
+        .map(|l| folded.robot.links[l.urdf_link_index].name.clone())
         .collect();
     let joint_names: Vec<String> = urdf_robot
         .joints
         .iter()
-        .map(|j| robot.joints[j.urdf_joint_index].name.clone())
+        .map(|j| folded.robot.joints[j.urdf_joint_index].name.clone())
         .collect();
     let handles = urdf_robot.insert_using_multibody_joints(
         &mut world.bodies,
@@ -407,7 +412,29 @@ pub fn insert(
     let mut colliders = BTreeMap::new();
     for (name, h) in link_names.iter().zip(&handles.links) {
         bodies.insert(name.clone(), h.body);
-        colliders.insert(name.clone(), h.colliders.iter().map(|c| c.handle).collect());
+        // Each collider is filed under the URDF link it was written in, folded or not.
+        let owners = folded
+            .collision_owners
+            .get(name)
+            .map(Vec::as_slice)
+            .unwrap_or_default();
+        if owners.len() != h.colliders.len() {
+            return Err(SimError::Urdf {
+                path: path.to_path_buf(),
+                message: format!(
+                    "link `{name}`: {} collision elements became {} colliders; expected one each",
+                    owners.len(),
+                    h.colliders.len()
+                ),
+            });
+        }
+        colliders.entry(name.clone()).or_insert_with(Vec::new);
+        for (owner, c) in owners.iter().zip(&h.colliders) {
+            colliders
+                .entry(owner.clone())
+                .or_insert_with(Vec::new)
+                .push(c.handle);
+        }
     }
     let mut joints = BTreeMap::new();
     for (name, h) in joint_names.iter().zip(&handles.joints) {

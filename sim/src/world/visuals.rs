@@ -3,16 +3,18 @@
 use super::*;
 
 impl World {
-    /// The world pose of every body, named for a transform tree: `robot/LINK`, `desk/LINK`
-    /// `block/NAME` and `distractor/NAME`, in a fixed order (robot links, desk links, blocks,
-    /// distractors, each in scene order).
+    /// The world pose of every URDF link and movable body, named for a transform tree:
+    /// `robot/LINK`, `desk/LINK`, `block/NAME` and `distractor/NAME`, in a fixed order (robot
+    /// links, desk links, each by name; blocks, distractors, each in scene order). Links welded
+    /// to a body (the hand, the LED) and frame-only links (the TCP) are placed through their
+    /// body.
     pub fn body_poses(&self) -> Vec<(String, Pose)> {
         let mut out = Vec::new();
         for (prefix, u) in [("robot", &self.robot_urdf), ("desk", &self.desk.urdf)] {
-            for (link, body) in &u.bodies {
+            for (link, (body_link, body_from_link)) in &u.frames {
                 out.push((
                     format!("{prefix}/{link}"),
-                    *self.phys.bodies[*body].position(),
+                    *self.phys.bodies[u.bodies[body_link]].position() * *body_from_link,
                 ));
             }
         }
