@@ -1,5 +1,6 @@
-//! URDF loading on top of rapier3d-urdf: parse, reject what would be silently dropped, and
-//! keep the link names, fixed frames and visuals that rapier does not carry.
+//! URDF loading on top of rapier3d-urdf: parse, reject what would be silently dropped, fold
+//! welded links into their parents (`fold`), and keep the link names, fixed frames and visuals
+//! that rapier does not carry.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -36,20 +36,20 @@ pub(super) fn fold_fixed_joints(robot: &urdf_rs::Robot) -> Folded {
         .iter()
         .map(|l| (l.name.clone(), vec![l.name.clone(); l.collision.len()]))
         .collect();
-    while let Some(j) = out
-        .joints
-        .iter()
-        .position(|j| matches!(j.joint_type, urdf_rs::JointType::Fixed))
-    {
+    // The next fixed joint and the positions of its parent and child; a fixed joint naming a
+    // link that does not exist is left for rapier3d-urdf to judge.
+    let next = |out: &urdf_rs::Robot| {
+        out.joints.iter().enumerate().find_map(|(j, joint)| {
+            if !matches!(joint.joint_type, urdf_rs::JointType::Fixed) {
+                return None;
+            }
+            let at = |name: &str| out.links.iter().position(|l| l.name == name);
+            Some((j, at(&joint.parent.link)?, at(&joint.child.link)?))
+        })
+    };
+    while let Some((j, pi, ci)) = next(&out) {
         let joint = out.joints.remove(j);
         let (parent, child) = (joint.parent.link.as_str(), joint.child.link.as_str());
-        let (Some(pi), Some(ci)) = (
-            out.links.iter().position(|l| l.name == parent),
-            out.links.iter().position(|l| l.name == child),
-        ) else {
-            // `parse` has checked the joints make one tree of existing links.
-            continue;
-        };
         let parent_from_child = iso(&joint.origin);
         let folded = out.links.remove(ci);
         let pi = if ci < pi { pi - 1 } else { pi };
