@@ -12,6 +12,11 @@
 //! - the part a stream moves within 5 mm of CALVIN's travel at every step: the contact
 //!   models differ (rapier's, not Bullet's), the friction and the geometry do not.
 //! - the switch push ends with the bulb on, as CALVIN's does.
+//! - the block streams (the scripted expert's pushes, lifts and a rotation, open loop:
+//!   `scripts/block_streams.py`) hold the block's centre to the parts' 5 mm; no tolerance was
+//!   set for a block's yaw, so it is held where it was measured. The two pushes are outside
+//!   5 mm (pushed blocks slide and turn more than CALVIN's, `docs/fidelity.md`, "Blocks") and
+//!   are held where they were measured: a ratchet, it may only come down.
 //!
 //! `python3 scripts/fidelity.py` prints the same comparison as a table.
 
@@ -62,11 +67,13 @@ struct Worst {
     gripper_mm: f32,
     joint_rad_per_step: f32,
     part_mm: f32,
+    block_mm: f32,
+    block_yaw_deg: f32,
     bulb: f32,
     calvin_bulb: f32,
 }
 
-fn replay(stream: &str, part: Option<usize>) -> Worst {
+fn replay(stream: &str, part: Option<usize>, block: Option<usize>) -> Worst {
     let dir = fixtures().join(stream);
     let reset = read_reset(&fixtures().join("reset_state6.json")).unwrap();
     let actions = read_actions(&dir.join("actions.jsonl")).unwrap();
@@ -93,6 +100,14 @@ fn replay(stream: &str, part: Option<usize>) -> Worst {
         if let Some(j) = part {
             worst.part_mm = worst.part_mm.max((s[j] - cs[j]).abs() * 1000.0);
         }
+        if let Some(b) = block {
+            let d = ((b..b + 3).map(|k| (s[k] - cs[k]).powi(2)).sum::<f32>()).sqrt();
+            worst.block_mm = worst.block_mm.max(d * 1000.0);
+            let turn = (s[b + 5] - cs[b + 5] + std::f32::consts::PI)
+                .rem_euclid(std::f32::consts::TAU)
+                - std::f32::consts::PI;
+            worst.block_yaw_deg = worst.block_yaw_deg.max(turn.abs().to_degrees());
+        }
         prev = r;
         worst.bulb = s[4];
         worst.calvin_bulb = cs[4];
@@ -109,16 +124,43 @@ struct Bound {
     tcp_mm: Option<f32>,
     gripper_mm: f32,
     part: Option<(usize, f32)>,
+    block: Option<BlockBound>,
+}
+
+/// A block stream's block (`scene_obs` index of its x; y, z and its Euler angles follow) and
+/// how far its centre (mm) and its yaw (degrees) may be from CALVIN's at any step.
+#[derive(Debug, Clone, Copy)]
+struct BlockBound {
+    index: usize,
+    mm: f32,
+    yaw_deg: f32,
 }
 
 const ISSUE: Bound = Bound {
     tcp_mm: Some(TCP_MM),
     gripper_mm: GRIP_MM,
     part: None,
+    block: None,
 };
 
+const RED: usize = 6;
+const PINK: usize = 18;
+
+/// A block stream: the block's centre within `mm` of CALVIN's, its yaw within `yaw_deg`.
+const fn block(index: usize, mm: f32, yaw_deg: f32) -> Bound {
+    Bound {
+        tcp_mm: None,
+        block: Some(BlockBound { index, mm, yaw_deg }),
+        ..ISSUE
+    }
+}
+
 fn check(stream: &str, bound: Bound) -> Worst {
-    let w = replay(stream, bound.part.map(|(j, _)| j));
+    let w = replay(
+        stream,
+        bound.part.map(|(j, _)| j),
+        bound.block.map(|b| b.index),
+    );
     if let Some(tcp) = bound.tcp_mm {
         assert!(w.tcp_mm <= tcp, "{stream}: TCP {:.2} mm > {tcp}", w.tcp_mm);
     }
@@ -140,11 +182,25 @@ fn check(stream: &str, bound: Bound) -> Worst {
             w.part_mm
         );
     }
+    if let Some(b) = bound.block {
+        assert!(
+            w.block_mm <= b.mm,
+            "{stream}: block {:.2} mm > {}",
+            w.block_mm,
+            b.mm
+        );
+        assert!(
+            w.block_yaw_deg <= b.yaw_deg,
+            "{stream}: block yaw {:.2} deg > {}",
+            w.block_yaw_deg,
+            b.yaw_deg
+        );
+    }
     w
 }
 
 /// The streams, each with the part it moves (`scene_obs` index) and its bound today.
-const STREAMS: [(&str, Bound); 10] = [
+const STREAMS: [(&str, Bound); 15] = [
     ("trans_x", ISSUE),
     // Held by its own test (`rot_z` below): 2 mm except on the steps of CALVIN's
     // single-iteration IK events, here the bound of those steps.
@@ -191,6 +247,24 @@ const STREAMS: [(&str, Bound); 10] = [
             ..ISSUE
         },
     ),
+    // Measured 2026-12-21: 11.4 mm and 17.4 degrees; the block slides 110 mm where CALVIN's
+    // slides 101 (docs/fidelity.md, "Blocks").
+    ("push_pink_block_left", block(PINK, 11.5, 17.5)),
+    // Measured 2026-12-21: 27.9 mm and 22.3 degrees (the block slides 111 mm, CALVIN's 84);
+    // the gripper 7.0 mm on the one step CALVIN's closed fingers are driven 6.9 mm past
+    // their closed limit by the push.
+    (
+        "push_red_block_right",
+        Bound {
+            gripper_mm: 7.0,
+            ..block(RED, 28.0, 22.5)
+        },
+    ),
+    // Yaw measured 2026-12-21: 0.5, 0.1 and 1.1 degrees (the rotation turns the block 83
+    // degrees in CALVIN, 84 here).
+    ("lift_pink_block_table", block(PINK, PART_MM, 1.0)),
+    ("lift_red_block_table", block(RED, PART_MM, 0.5)),
+    ("rotate_red_block_right", block(RED, PART_MM, 1.5)),
 ];
 
 fn run(stream: &str) -> Worst {
@@ -346,17 +420,44 @@ fn switch() {
     assert_eq!(w.bulb, 1.0, "playtable's push leaves the bulb on too");
 }
 
-/// Every stream at #16's own tolerances, 2 mm on every step of `rot_z` too, and the switch
-/// push ending with the bulb on (`cargo test --test fidelity -- --ignored`). Fails on `rot_z`
-/// only, at the IK event the `rot_z` test describes.
 #[test]
-#[ignore = "rot_z's IK event, see the rot_z test and docs/fidelity.md"]
+fn push_pink_block_left() {
+    run("push_pink_block_left");
+}
+
+#[test]
+fn push_red_block_right() {
+    run("push_red_block_right");
+}
+
+#[test]
+fn lift_pink_block_table() {
+    run("lift_pink_block_table");
+}
+
+#[test]
+fn lift_red_block_table() {
+    run("lift_red_block_table");
+}
+
+#[test]
+fn rotate_red_block_right() {
+    run("rotate_red_block_right");
+}
+
+/// Every stream at #16's own tolerances, 2 mm on every step of `rot_z` too, and the switch
+/// push ending with the bulb on, every block within 5 mm (`cargo test --test fidelity --
+/// --ignored`). Fails on `rot_z`, at the IK event the `rot_z` test describes, and on the two
+/// block pushes (`docs/fidelity.md`, "Blocks").
+#[test]
+#[ignore = "rot_z's IK event and the block pushes, see docs/fidelity.md"]
 fn every_stream_within_the_issue_tolerances() {
     for (stream, bound) in STREAMS {
         let strict = Bound {
             tcp_mm: bound.tcp_mm.map(|_| TCP_MM),
             gripper_mm: GRIP_MM,
             part: bound.part.map(|(j, _)| (j, PART_MM)),
+            block: bound.block.map(|b| BlockBound { mm: PART_MM, ..b }),
         };
         let w = check(stream, strict);
         if stream == "switch" {
