@@ -127,6 +127,14 @@ fn every_documented_problem_is_found_and_located() {
             ),
         ),
         (
+            "overshoot",
+            format!("{BASE}\n[robot.control]\nspring_overshoot = 0.0\n"),
+            format!(
+                "overshoot.toml:{}:1: field `robot.control.spring_overshoot`: expected a factor in 0.5..=2, got 0",
+                BASE.lines().count() + 3
+            ),
+        ),
+        (
             "inside",
             BASE.replacen("table = [[0.0500000896, -0.120000177, 0.459990009]", "table = [[0.05, -0.12, 0.30]", 1),
             format!("inside.toml:{eval_table}:1: field `eval.table[0]`: a block at [0.05, -0.12, 0.3] is inside the desk (link `base_link`)"),
@@ -346,6 +354,20 @@ fn physics_and_block_counts_are_bounded() {
     assert_eq!(code, Some(1), "{err}");
     assert!(
         err.contains("field `physics.solver_iterations`: expected 1..=100, got 100000000"),
+        "{err}"
+    );
+    let (code, err) = validate(
+        dir.path(),
+        "pgs.toml",
+        &BASE.replacen(
+            "solver_iterations = 4",
+            "solver_iterations = 4\npgs_iterations = 0",
+            1,
+        ),
+    );
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("field `physics.pgs_iterations`: expected 1..=100, got 0"),
         "{err}"
     );
     let block =

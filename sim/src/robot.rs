@@ -47,12 +47,6 @@ pub struct Robot {
 
 /// The largest change of any joint in one IK step (rad): BussIK's `MaxAngleDLS`, 45°.
 const IK_MAX_STEP: f32 = std::f32::consts::FRAC_PI_4;
-/// How far past its setpoint the closing fingers' spring carries them in one physics step,
-/// as a factor of the setpoint's lead (measured on the fixture `gripper`: given the servo's
-/// motion as the lead, free fingers closed by 0.889 of the error per physics step where
-/// CALVIN's servo closes 0.9, widths 31.3, 12.2, 4.8 mm against 34.4, 14.8, 6.4). The lead
-/// is divided by it, so they move what the servo moves.
-const SPRING_OVERSHOOT: f32 = 1.107;
 
 /// A TCP pose in world coordinates.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -435,7 +429,7 @@ impl Robot {
         } else {
             // The motion the servo would make this step, less the spring's overshoot.
             (c.servo_gain * error).clamp(-c.finger_max_velocity * dt, c.finger_max_velocity * dt)
-                / SPRING_OVERSHOOT
+                / c.spring_overshoot
         };
         self.finger_last = (position, lead);
         // Force-based, so the squeeze force is the motor force limit whatever the finger mass.

@@ -99,8 +99,13 @@ pub struct PhysicsConfig {
     pub contact_natural_frequency: f32,
     /// Contact stiffness (Hz) against fixed bodies.
     pub static_contact_natural_frequency: f32,
-    /// Solver iterations per physics step.
+    /// Solver iterations per physics step: the substeps of rapier's TGS solver, each of which
+    /// rebuilds every multibody's mass matrix (the largest cost of a step).
     pub solver_iterations: usize,
+    /// PGS iterations inside each solver iteration (rapier's `num_internal_pgs_iterations`):
+    /// the constraints solved again without a new mass matrix. 1 is rapier's default and
+    /// CALVIN-D's; more settle friction further (a held block creeps less, README "Speed").
+    pub pgs_iterations: usize,
     /// Distance (m) under which two shapes count as touching in contact snapshots.
     pub contact_distance: f32,
 }
@@ -115,6 +120,7 @@ impl Default for PhysicsConfig {
             contact_natural_frequency: 240.0,
             static_contact_natural_frequency: 480.0,
             solver_iterations: 4,
+            pgs_iterations: 1,
             contact_distance: 0.001,
         }
     }
@@ -189,6 +195,12 @@ pub struct RobotControl {
     pub gripper_open_force: f32,
     /// Finger motor force when closing (N).
     pub gripper_close_force: f32,
+    /// How far past its setpoint the closing fingers' spring carries them in one physics step,
+    /// as a factor of the setpoint's lead; the lead is divided by it, so the fingers move what
+    /// CALVIN's servo moves them. It depends on the solver: 1.107 was measured on the fixture
+    /// `gripper` at 4 solver iterations (free fingers closed by 0.889 of the error per physics
+    /// step where CALVIN's servo closes 0.9); at 2 iterations 1.0 fits.
+    pub spring_overshoot: f32,
     /// Friction of the robot links.
     pub friction: f32,
     /// Friction of the finger links.
@@ -220,6 +232,7 @@ impl Default for RobotControl {
             gripper_open_width: 0.08,
             gripper_open_force: 2.0,
             gripper_close_force: 200.0,
+            spring_overshoot: 1.107,
             friction: 0.5,
             finger_friction: 1.0,
         }

@@ -436,6 +436,22 @@ impl Scene {
                 ),
             );
         }
+        if p.pgs_iterations == 0 || p.pgs_iterations > MAX_SOLVER_ITERATIONS {
+            bad(
+                "physics.pgs_iterations",
+                format!(
+                    "expected 1..={MAX_SOLVER_ITERATIONS}, got {}",
+                    p.pgs_iterations
+                ),
+            );
+        }
+        let overshoot = self.robot.control.spring_overshoot;
+        if !(overshoot.is_finite() && (0.5..=2.0).contains(&overshoot)) {
+            bad(
+                "robot.control.spring_overshoot",
+                format!("expected a factor in 0.5..=2, got {overshoot}"),
+            );
+        }
         if !(p.contact_distance.is_finite() && p.contact_distance >= 0.0) {
             bad(
                 "physics.contact_distance",

@@ -91,6 +91,7 @@ impl World {
             ip.contact_softness.natural_frequency = p.contact_natural_frequency;
             ip.static_contact_softness.natural_frequency = p.static_contact_natural_frequency;
             ip.num_solver_iterations = p.solver_iterations;
+            ip.num_internal_pgs_iterations = p.pgs_iterations;
             // One Coulomb cone per contact point: the simplified model lets a pinched block
             // pivot between the fingers.
             ip.friction_model = FrictionModel::Coulomb;
