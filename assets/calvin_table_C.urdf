@@ -94,12 +94,22 @@
   </joint>
   <link name="switch_link">
     <inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="0.2388"/><inertia ixx="0.0009552" ixy="0" ixz="0" iyy="0.0009552" iyz="0" izz="0.0009552"/></inertial>
-    <visual><origin xyz="0 -0.0417413 0.0332839" rpy="1.0472 0 0"/><geometry><box size="0.12 0.032 0.023"/></geometry><material name="gray"/></visual>
-    <collision><origin xyz="0 -0.0417413 0.0332839" rpy="1.0472 0 0"/><geometry><box size="0.12 0.032 0.023"/></geometry></collision>
+    <visual><origin xyz="0 -0.0393164 0.0318839" rpy="1.0472 0 0"/><geometry><box size="0.12 0.032 0.0174"/></geometry><material name="gray"/></visual>
+    <visual><origin xyz="0 -0.0493257 0.0375473" rpy="1.0472 0 0"/><geometry><box size="0.12 0.0196 0.0056"/></geometry><material name="gray"/></visual>
+    <visual><origin xyz="0 -0.053624 0.0260209" rpy="1.95395 0 0"/><geometry><box size="0.12 0.00584123 0.005"/></geometry><material name="gray"/></visual>
+    <visual><origin xyz="0 -0.0543681 0.0287712" rpy="1.4277 0 0"/><geometry><box size="0.12 0.00269258 0.005"/></geometry><material name="gray"/></visual>
+    <visual><origin xyz="0 -0.0411544 0.0474504" rpy="3.20035 0 0"/><geometry><box size="0.12 0.00490918 0.005"/></geometry><material name="gray"/></visual>
+    <visual><origin xyz="0 -0.0437833 0.0466316" rpy="3.794 0 0"/><geometry><box size="0.12 0.0039 0.005"/></geometry><material name="gray"/></visual>
     <visual><origin xyz="-0.05 -0.0156217 0.0182037" rpy="1.0472 0 0"/><geometry><box size="0.02 0.032 0.0373205"/></geometry><material name="gray"/></visual>
-    <collision><origin xyz="-0.05 -0.0156217 0.0182037" rpy="1.0472 0 0"/><geometry><box size="0.02 0.032 0.0373205"/></geometry></collision>
     <visual><origin xyz="0.05 -0.0156217 0.0182037" rpy="1.0472 0 0"/><geometry><box size="0.02 0.032 0.0373205"/></geometry><material name="gray"/></visual>
-    <collision><origin xyz="0.05 -0.0156217 0.0182037" rpy="1.0472 0 0"/><geometry><box size="0.02 0.032 0.0373205"/></geometry></collision>
+    <collision><origin xyz="0 -0.0388834 0.0316339" rpy="1.0472 0 0"/><geometry><box size="0.122 0.034 0.0184"/></geometry></collision>
+    <collision><origin xyz="0 -0.0497587 0.0377973" rpy="1.0472 0 0"/><geometry><box size="0.122 0.0196 0.0066"/></geometry></collision>
+    <collision><origin xyz="0 -0.0545515 0.0256471" rpy="1.95395 0 0"/><geometry><box size="0.122 0.00584123 0.005"/></geometry></collision>
+    <collision><origin xyz="0 -0.0553579 0.0289138" rpy="1.4277 0 0"/><geometry><box size="0.122 0.00269258 0.005"/></geometry></collision>
+    <collision><origin xyz="0 -0.0412131 0.0484487" rpy="3.20035 0 0"/><geometry><box size="0.122 0.00490918 0.005"/></geometry></collision>
+    <collision><origin xyz="0 -0.0443904 0.0474262" rpy="3.794 0 0"/><geometry><box size="0.122 0.0039 0.005"/></geometry></collision>
+    <collision><origin xyz="-0.05 -0.0156217 0.0182037" rpy="1.0472 0 0"/><geometry><box size="0.022 0.034 0.0373205"/></geometry></collision>
+    <collision><origin xyz="0.05 -0.0156217 0.0182037" rpy="1.0472 0 0"/><geometry><box size="0.022 0.034 0.0373205"/></geometry></collision>
   </link>
   <link name="switch_handle">
   </link>

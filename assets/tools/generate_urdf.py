@@ -36,12 +36,13 @@ def geom(kind, dims):
     raise ValueError(kind)
 
 
-def shapes(parts, material=None, collide=True):
+def shapes(parts, material=None, collide=True, visual=True):
     """parts: list of (kind, dims, xyz, rpy)."""
     s = ""
     for kind, dims, xyz, rpy in parts:
         mat = f'<material name="{material}"/>' if material else ""
-        s += (f'    <visual><origin xyz="{f(xyz)}" rpy="{f(rpy)}"/><geometry>{geom(kind, dims)}</geometry>{mat}</visual>\n')
+        if visual:
+            s += (f'    <visual><origin xyz="{f(xyz)}" rpy="{f(rpy)}"/><geometry>{geom(kind, dims)}</geometry>{mat}</visual>\n')
         if collide:
             s += (f'    <collision><origin xyz="{f(xyz)}" rpy="{f(rpy)}"/><geometry>{geom(kind, dims)}</geometry></collision>\n')
     return s
@@ -67,6 +68,27 @@ def incline_box(x, s, n, origin=(0, 0, 0)):
     c = (xc, sc * SLOPE[1] + nc * NORMAL[1], sc * SLOPE[2] + nc * NORMAL[2])
     return ("box", (x[1] - x[0], s[1] - s[0], n[1] - n[0]), tuple(a - o for a, o in zip(c, origin)),
             (math.pi / 3, 0, 0))
+
+
+def incline_slab(x, a, b, depth, inside, origin=(0, 0, 0), grow=0.0):
+    """A box part on the incline whose outer face runs from a to b ((s, n) points of a
+    cross-section's outline), `depth` thick toward the point `inside` (s, n), over the x
+    span `x`: a bevelled edge made of boxes. `grow` moves the face outward."""
+    (s0, n0), (s1, n1) = a, b
+    length = math.hypot(s1 - s0, n1 - n0)
+    ds, dn = (s1 - s0) / length, (n1 - n0) / length
+    ns, nn = dn, -ds
+    if (inside[0] - s0) * ns + (inside[1] - n0) * nn < 0:
+        ns, nn = -ns, -nn
+    s0, n0, s1, n1 = s0 - ns * grow, n0 - nn * grow, s1 - ns * grow, n1 - nn * grow
+    sc = (s0 + s1) / 2 + ns * depth / 2
+    nc = (n0 + n1) / 2 + nn * depth / 2
+    c = ((x[0] + x[1]) / 2, sc * SLOPE[1] + nc * NORMAL[1], sc * SLOPE[2] + nc * NORMAL[2])
+    # A roll of pi/3 lays a box's y and z axes along SLOPE and NORMAL; theta more turns its y
+    # axis (the face's direction) toward NORMAL.
+    theta = math.atan2(dn, ds)
+    return ("box", (x[1] - x[0], length, depth), tuple(a - o for a, o in zip(c, origin)),
+            (math.pi / 3 + theta, 0, 0))
 
 
 def incline_coords(y, z):
@@ -220,6 +242,34 @@ YF, YB = -0.18, 0.18          # front and back faces
 DRAWER_HALF_X = 0.225
 
 
+# pybullet gives every mesh hull a collision margin of about 1 mm, outside the hull
+# (measured: closest-point distances to the switch's and the fingers' hulls read 0.96-1.06 mm
+# short of the geometry), so CALVIN's switch bar collides as if 1 mm larger all round. The
+# bar's colliders carry that margin; its visual does not.
+SWITCH_MARGIN = 0.001
+
+
+def switch_parts(sx, origin, m):
+    """CALVIN's switch at joint 0 (its collision hulls): a bar 12 cm wide across x, 3.2 cm
+    along the slope (s 0.451-0.483), 2.3 cm thick (n 0.236-0.259), on two 2 cm posts at its
+    ends standing on the housing, so a finger fits under the bar (3.3 cm of room) and a push
+    on its front face from below slides it up; grown by `m` all round. The bar's top edges
+    are rounded as the hulls are, the front one reaching furthest downhill-and-out (the side
+    a closed hand coming in level meets) at s 0.4546, n 0.258: the top 5.6 mm is a narrower
+    box and each edge two bevels through the hull's points. A square edge there met the hand
+    2.7 mm sooner along y and led CALVIN's lever by 2-4 mm (fixture `switch`)."""
+    _, n_face = incline_coords(0.02, 0.44)
+    bar_x, mid = (sx - 0.06 - m, sx + 0.06 + m), (0.467, 0.245)
+    bar_s = (0.451 - m, 0.483 + m)
+    bevels = [((0.451, 0.2534), (0.4546, 0.258)), ((0.4546, 0.258), (0.4571, 0.259)),
+              ((0.483, 0.2534), (0.4803, 0.2575)), ((0.4803, 0.2575), (0.4767, 0.259))]
+    return ([incline_box(bar_x, bar_s, (0.236 - m, 0.2534), origin),
+             incline_box(bar_x, (0.4571, 0.4767), (0.2534, 0.259 + m), origin)]
+            + [incline_slab(bar_x, a, b, 0.005, mid, origin, m) for a, b in bevels]
+            + [incline_box((x0 - m, x1 + m), bar_s, (n_face - 0.004, 0.236), origin)
+               for x0, x1 in ((sx - 0.06, sx - 0.04), (sx + 0.04, sx + 0.06))])
+
+
 def desk(name, p, robot_name):
     pi = math.pi
     dx = p["drawer"]
@@ -286,21 +336,14 @@ def desk(name, p, robot_name):
     s += joint("button_top_frame", "fixed", "button_link", "button_top", (0, 0, 0.024))
     s += joint("base__button", "prismatic", "base_link", "button_link", (bx, by, 0.46), (0, 0, 0), (0, 0, -1), (0, 0.02, 4, 1))
 
-    # Switch: a handle on the housing's incline, sliding up the slope (world direction
-    # SLOPE) by 0.088. CALVIN's (its collision hulls at joint 0): a bar 12 cm wide across x,
-    # 3.2 cm along the slope (s 0.451-0.483), 2.3 cm thick (n 0.236-0.259), on two 2 cm posts
-    # at its ends standing on the housing, so a finger fits under the bar (3.3 cm of room)
-    # and a push on its front face from below slides it up.
+    # Switch: a handle on the housing's incline (`switch_parts`), sliding up the slope (world
+    # direction SLOPE) by 0.088.
     sw_o = (sx, 0.0609, 0.4949)
-    sw_s = (0.451, 0.483)
-    _, n_face = incline_coords(0.02, 0.44)
-    sw = [incline_box((sx - 0.06, sx + 0.06), sw_s, (0.236, 0.259), sw_o),
-          incline_box((sx - 0.06, sx - 0.04), sw_s, (n_face - 0.004, 0.236), sw_o),
-          incline_box((sx + 0.04, sx + 0.06), sw_s, (n_face - 0.004, 0.236), sw_o)]
-    s += link("switch_link", shapes(sw, "gray"), 0.2388)
+    visual, collision = switch_parts(sx, sw_o, 0.0), switch_parts(sx, sw_o, SWITCH_MARGIN)
+    s += link("switch_link", shapes(visual, "gray", collide=False) + shapes(collision, visual=False), 0.2388)
     # Frame-only links (no geometry) naming the points a hand grasps or presses: the middle of
     # the switch bar's front (downhill) face.
-    front = incline_box((sx, sx), (sw_s[0], sw_s[0]), (0.2475, 0.2475), sw_o)[2]
+    front = incline_box((sx, sx), (0.451, 0.451), (0.2475, 0.2475), sw_o)[2]
     s += link("switch_handle")
     s += joint("switch_handle_frame", "fixed", "switch_link", "switch_handle", front)
     s += joint("base__switch", "prismatic", "base_link", "switch_link", sw_o, (0, 0, 0), SLOPE, (0, 0.088, 4, 1))
