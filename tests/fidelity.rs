@@ -202,15 +202,10 @@ fn check(stream: &str, bound: Bound) -> Worst {
 /// The streams, each with the part it moves (`scene_obs` index) and its bound today.
 const STREAMS: [(&str, Bound); 15] = [
     ("trans_x", ISSUE),
-    // Held by its own test (`rot_z` below): 2 mm except on the steps of CALVIN's
-    // single-iteration IK events, here the bound of those steps.
-    (
-        "rot_z",
-        Bound {
-            tcp_mm: Some(5.0),
-            ..ISSUE
-        },
-    ),
+    // Also held by its own test (`rot_z` below), which excuses the steps of CALVIN's
+    // single-iteration IK events where the two stacks take them a step apart (none since
+    // 2026-12-22, at 2 solver x 4 PGS iterations).
+    ("rot_z", ISSUE),
     ("gripper", ISSUE),
     ("step_x", ISSUE),
     ("random_smooth", ISSUE),
@@ -247,24 +242,25 @@ const STREAMS: [(&str, Bound); 15] = [
             ..ISSUE
         },
     ),
-    // Measured 2026-12-21: 11.4 mm and 17.4 degrees; the block slides 110 mm where CALVIN's
-    // slides 101 (docs/fidelity.md, "Blocks").
-    ("push_pink_block_left", block(PINK, 11.5, 17.5)),
-    // Measured 2026-12-21: 27.9 mm and 22.3 degrees (the block slides 111 mm, CALVIN's 84);
-    // the gripper 7.0 mm on the one step CALVIN's closed fingers are driven 6.9 mm past
-    // their closed limit by the push.
+    // Measured 2026-12-22 at 2 solver x 4 PGS iterations: 7.7 mm and 19.8 degrees; the block
+    // slides 106 mm where CALVIN's slides 101 (docs/fidelity.md, "Blocks"). Reset with that
+    // solver change, from 11.4 mm and 17.4 degrees (110 mm) at 4 x 1.
+    ("push_pink_block_left", block(PINK, 7.8, 20.0)),
+    // Measured 2026-12-22 at 2 x 4: 39.2 mm and 14.3 degrees (the block slides 122 mm,
+    // CALVIN's 84; at 4 x 1 27.9 mm, 22.3 degrees, 111 mm); the gripper 6.9 mm on the one
+    // step CALVIN's closed fingers are driven 6.9 mm past their closed limit by the push.
     (
         "push_red_block_right",
         Bound {
             gripper_mm: 7.0,
-            ..block(RED, 28.0, 22.5)
+            ..block(RED, 39.3, 14.5)
         },
     ),
-    // Yaw measured 2026-12-21: 0.5, 0.1 and 1.1 degrees (the rotation turns the block 83
-    // degrees in CALVIN, 84 here).
+    // Yaw measured 2026-12-22 at 2 x 4: 0.2, 0.5 and 1.7 degrees (4 x 1: 0.5, 0.1, 1.1; the
+    // rotation turns the block 83 degrees in CALVIN, 85 here).
     ("lift_pink_block_table", block(PINK, PART_MM, 1.0)),
-    ("lift_red_block_table", block(RED, PART_MM, 0.5)),
-    ("rotate_red_block_right", block(RED, PART_MM, 1.5)),
+    ("lift_red_block_table", block(RED, PART_MM, 1.0)),
+    ("rotate_red_block_right", block(RED, PART_MM, 2.0)),
 ];
 
 fn run(stream: &str) -> Worst {
@@ -321,11 +317,12 @@ fn rot_z_single_iteration_steps() -> (Vec<usize>, Vec<usize>) {
 /// `rot_z` is held to the issue's 2 mm at every step except where CALVIN's IK and playtable's
 /// take their single-iteration step one step apart. The IK takes it when the TCP starts
 /// within 1e-4 m of the target, a threshold on micrometres: both stacks do at steps 0, 95,
-/// 116, 215 and 236 alike, but at step 56 (and 176) their residuals (within 5%, 3-5 µm, of
-/// each other all along) sit on either side of it (CALVIN 9.66e-5, playtable 1.01e-4), so
-/// CALVIN jumps 4.6 mm for a step and playtable makes the same jump one step later. The test
-/// asserts the events are the same ones (each within a step of the other), 5 mm on the steps
-/// of the two that are a step apart and 2 mm on every other step.
+/// 116, 215 and 236 alike; at 4 solver x 1 PGS iterations (the world until 2026-12-22) their
+/// residuals at step 56 (and 176), within 5% (3-5 µm) of each other all along, sat on either
+/// side of it (CALVIN 9.66e-5, playtable 1.01e-4), so CALVIN jumped 4.6 mm for a step and
+/// playtable made the same jump one step later; at 2 x 4 all events fall on the same steps.
+/// The test asserts the events are the same ones (each within a step of the other), 5 mm on
+/// the steps of any that are a step apart and 2 mm on every other step.
 #[test]
 fn rot_z() {
     let (theirs, ours) = rot_z_single_iteration_steps();
@@ -445,12 +442,11 @@ fn rotate_red_block_right() {
     run("rotate_red_block_right");
 }
 
-/// Every stream at #16's own tolerances, 2 mm on every step of `rot_z` too, and the switch
-/// push ending with the bulb on, every block within 5 mm (`cargo test --test fidelity --
-/// --ignored`). Fails on `rot_z`, at the IK event the `rot_z` test describes, and on the two
-/// block pushes (`docs/fidelity.md`, "Blocks").
+/// Every stream at #16's own tolerances, and the switch push ending with the bulb on, every
+/// block within 5 mm (`cargo test --test fidelity -- --ignored`). Fails on the two block
+/// pushes (`docs/fidelity.md`, "Blocks"); until 2026-12-22 also on `rot_z`'s IK event.
 #[test]
-#[ignore = "rot_z's IK event and the block pushes, see docs/fidelity.md"]
+#[ignore = "the block pushes, see docs/fidelity.md"]
 fn every_stream_within_the_issue_tolerances() {
     for (stream, bound) in STREAMS {
         let strict = Bound {

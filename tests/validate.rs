@@ -349,7 +349,7 @@ fn physics_and_block_counts_are_bounded() {
     let (code, err) = validate(
         dir.path(),
         "iterations.toml",
-        &BASE.replacen("solver_iterations = 4", "solver_iterations = 100000000", 1),
+        &BASE.replacen("solver_iterations = 2", "solver_iterations = 100000000", 1),
     );
     assert_eq!(code, Some(1), "{err}");
     assert!(
@@ -359,11 +359,7 @@ fn physics_and_block_counts_are_bounded() {
     let (code, err) = validate(
         dir.path(),
         "pgs.toml",
-        &BASE.replacen(
-            "solver_iterations = 4",
-            "solver_iterations = 4\npgs_iterations = 0",
-            1,
-        ),
+        &BASE.replacen("pgs_iterations = 4", "pgs_iterations = 0", 1),
     );
     assert_eq!(code, Some(1), "{err}");
     assert!(

@@ -103,8 +103,9 @@ pub struct PhysicsConfig {
     /// rebuilds every multibody's mass matrix (the largest cost of a step).
     pub solver_iterations: usize,
     /// PGS iterations inside each solver iteration (rapier's `num_internal_pgs_iterations`):
-    /// the constraints solved again without a new mass matrix. 1 is rapier's default and
-    /// CALVIN-D's; more settle friction further (a held block creeps less, README "Speed").
+    /// the constraints solved again without a new mass matrix. rapier's default is 1; 4
+    /// settle friction as CALVIN's does (a held block does not creep) at half the solver
+    /// iterations' cost (README "Speed").
     pub pgs_iterations: usize,
     /// Distance (m) under which two shapes count as touching in contact snapshots.
     pub contact_distance: f32,
@@ -119,8 +120,8 @@ impl Default for PhysicsConfig {
             length_unit: 0.1,
             contact_natural_frequency: 240.0,
             static_contact_natural_frequency: 480.0,
-            solver_iterations: 4,
-            pgs_iterations: 1,
+            solver_iterations: 2,
+            pgs_iterations: 4,
             contact_distance: 0.001,
         }
     }
@@ -197,9 +198,10 @@ pub struct RobotControl {
     pub gripper_close_force: f32,
     /// How far past its setpoint the closing fingers' spring carries them in one physics step,
     /// as a factor of the setpoint's lead; the lead is divided by it, so the fingers move what
-    /// CALVIN's servo moves them. It depends on the solver: 1.107 was measured on the fixture
-    /// `gripper` at 4 solver iterations (free fingers closed by 0.889 of the error per physics
-    /// step where CALVIN's servo closes 0.9); at 2 iterations 1.0 fits.
+    /// CALVIN's servo moves them. It depends on the solver: 0.95 fits the fixture `gripper` at
+    /// 2 solver x 4 PGS iterations (the default: closing widths 34.7, 15.0, 6.5, 2.8 mm against
+    /// CALVIN's 34.4, 14.8, 6.4, 2.7); 1.107 fitted at 4 x 1 (free fingers closed by 0.889 of
+    /// the error per physics step where CALVIN's servo closes 0.9).
     pub spring_overshoot: f32,
     /// Friction of the robot links.
     pub friction: f32,
@@ -232,7 +234,7 @@ impl Default for RobotControl {
             gripper_open_width: 0.08,
             gripper_open_force: 2.0,
             gripper_close_force: 200.0,
-            spring_overshoot: 1.107,
+            spring_overshoot: 0.95,
             friction: 0.5,
             finger_friction: 1.0,
         }

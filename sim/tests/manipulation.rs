@@ -83,12 +83,12 @@ fn grasp_lift_and_hold_a_block() {
         .map(|k| (offset1[k] - offset0[k]).powi(2))
         .sum::<f32>()
         .sqrt();
-    // 3 mm: with the servo the block creeps up and sideways out of the squeezing fingers at
-    // about 1 mm/s (2.0 mm over these 2 s, 5.9 mm over 6 s, measured): the pads sink into it
-    // under the 200 N squeeze and the contact pushes it out. An open item of #16
-    // (docs/fidelity.md); this bound keeps it from growing.
+    // 0.5 mm: 0.19 mm measured over these 2 s since the solver runs 4 PGS iterations in each
+    // of its 2 (2026-12-22). At 4 x 1 the block crept up and sideways out of the squeezing
+    // fingers at about 1 mm/s (2.0 mm here, 5.9 mm over 6 s: the friction's convergence,
+    // docs/fidelity.md); this bound keeps that from coming back.
     assert!(
-        slip < 0.003,
+        slip < 0.0005,
         "block slipped {slip} m in the gripper over 2 s ({offset0:?} -> {offset1:?})"
     );
     let snap = w.snapshot();
