@@ -2,14 +2,19 @@
 # Installs the system packages playtable needs on Debian/Ubuntu, when they are missing.
 # The renderer uses Mesa's software rasterizers when there is no GPU: lavapipe (Vulkan) and
 # llvmpipe (GL/EGL). With --browser also chromium, which the report's browser test
-# (scripts/report-test.sh) drives. Safe to run repeatedly; does nothing when everything is
+# (scripts/report-test.sh) drives; with --profiling valgrind, which
+# scripts/step_instructions.py runs. Safe to run repeatedly; does nothing when everything is
 # present.
 set -euo pipefail
 
 packages=(libvulkan1 mesa-vulkan-drivers libegl1 libgl1-mesa-dri)
-if [ "${1:-}" = "--browser" ]; then
-  packages+=(chromium)
-fi
+for option in "$@"; do
+  case "$option" in
+    --browser) packages+=(chromium) ;;
+    --profiling) packages+=(valgrind) ;;
+    *) echo "setup: unknown option $option (expected --browser or --profiling)" >&2; exit 2 ;;
+  esac
+done
 missing=()
 if command -v dpkg-query >/dev/null 2>&1; then
   for p in "${packages[@]}"; do

@@ -1,0 +1,204 @@
+#!/usr/bin/env python3
+"""Where a step's work goes, in instructions: the load-independent companion of `playtable
+bench`'s wall-clock stage table (issue #17).
+
+    python3 scripts/step_instructions.py [--playtable target/release/playtable] [--scene D]
+                                         [--steps 60,180] [--top 12] [--json]
+
+Runs `playtable bench` (control steps: a step, the observation vectors and a task check) and
+`playtable bench --render` (those, then the same steps again, each followed by rendering both
+cameras and reading them back) under valgrind's callgrind at two step counts each, four runs
+two at a time, and subtracts the short runs from the long ones, so start-up (device creation,
+shader compilation, scene loading) cancels out. What is left, divided by the difference in
+steps, is the cost of one control step and of one step with both cameras, per part of the
+stack: rapier and its maths, playtable's own simulation code, the renderer's CPU
+side (playtable_render, wgpu, glam), Mesa's driver (lavapipe or llvmpipe), the code Mesa's
+LLVM compiles at run time (shaders, triangle setup: callgrind names it `???` without a
+file), and libc (memcpy, malloc). Instruction counts are what to compare before and after a
+change on a machine whose speed varies from hour to hour. They do not see cache misses or the
+kernel (page faults), and valgrind counts each round of a `rep` string instruction, which
+overstates memset and memcpy: confirm a win on the wall clock too (`playtable bench`, two
+binaries side by side on pinned cores).
+
+Needs valgrind, and installs it through `scripts/setup.sh --profiling` when it is missing.
+The defaults take about a minute on 2 cores. The long run is at most 300 steps: `bench`
+resets its world every 300 steps and `bench --render` does not, so past that the two runs'
+steps differ. Standard library only.
+"""
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# Parts of the stack, by function name (the crate path callgrind shows) or by the object file.
+# The first match wins.
+PARTS = [
+    ("physics (rapier, parry, nalgebra)", r"^(rapier3d|parry3d|nalgebra|simba|matrixmultiply)::|^<(rapier3d|parry3d|nalgebra)"),
+    ("playtable's simulation (IK, observations, task checks)", r"playtable_sim::"),
+    ("renderer, CPU side (playtable_render, wgpu, glam)", r"playtable_render::|wgpu|naga|glam::"),
+    ("playtable, other", r"playtable"),
+]
+OBJECTS = [
+    ("Mesa's driver (lavapipe / llvmpipe)", r"libvulkan_lvp|swrast_dri|libgallium"),
+    ("libc (memcpy, memset, malloc)", r"libc\.so|libm\.so"),
+    ("LLVM (compiling shaders)", r"libLLVM"),
+]
+JIT = "code compiled by Mesa at run time (shaders, setup)"
+
+LINE = re.compile(r"^\s*([\d,]+) \([^)]*\)\s+(\S.*?)(?:\s+\[(.*)\])?\s*$")
+
+
+def run_callgrind(playtable, scene, steps, render, out):
+    cmd = [
+        "valgrind",
+        "--tool=callgrind",
+        "--smc-check=all",  # Mesa writes the code it then runs.
+        f"--callgrind-out-file={out}",
+        str(playtable),
+        "bench",
+        "--scene",
+        scene,
+        "--steps",
+        str(steps),
+    ]
+    if render:
+        cmd.append("--render")
+    env = dict(os.environ)
+    # As the CLI sets it: Mesa rasterizes in the calling thread.
+    env.setdefault("LP_NUM_THREADS", "0")
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    if r.returncode != 0:
+        sys.exit(f"step_instructions: {' '.join(cmd)} failed:\n{r.stderr[-2000:]}")
+
+
+def self_costs(path):
+    """Exclusive instructions per (function, object) from callgrind_annotate."""
+    r = subprocess.run(
+        ["callgrind_annotate", "--threshold=100", str(path)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    costs = {}
+    for line in r.stdout.splitlines():
+        m = LINE.match(line)
+        if not m or "PROGRAM TOTALS" in line:
+            continue
+        name = m.group(2)
+        name = name.split(":", 1)[1] if name.startswith("???:") else name
+        key = (name, m.group(3) or "")
+        costs[key] = costs.get(key, 0) + int(m.group(1).replace(",", ""))
+    return costs
+
+
+def part_of(name, obj):
+    if name.startswith("0x") and obj in ("", "???"):
+        return JIT
+    for label, pattern in OBJECTS:
+        if re.search(pattern, obj):
+            return label
+    for label, pattern in PARTS:
+        if re.search(pattern, name):
+            return label
+    return "Rust std and generic code (iterators, sorting, allocation)"
+
+
+def per_step(short, long, steps):
+    keys = set(short) | set(long)
+    return {k: (long.get(k, 0) - short.get(k, 0)) / steps for k in keys}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--playtable", default=str(ROOT / "target" / "release" / "playtable"))
+    ap.add_argument("--scene", default="D")
+    ap.add_argument("--steps", default="60,180", help="the two step counts, short,long")
+    ap.add_argument("--top", type=int, default=12, help="functions to list")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args()
+    if not (shutil.which("valgrind") and shutil.which("callgrind_annotate")):
+        subprocess.run(["bash", str(ROOT / "scripts" / "setup.sh"), "--profiling"], check=True)
+    if not (shutil.which("valgrind") and shutil.which("callgrind_annotate")):
+        sys.exit("step_instructions: needs valgrind (`scripts/setup.sh --profiling` installs it)")
+    playtable = Path(a.playtable)
+    if not playtable.is_file():
+        sys.exit(f"step_instructions: no binary at {playtable}; `cargo build --release` first")
+    try:
+        short, long = (int(s) for s in a.steps.split(","))
+    except ValueError:
+        sys.exit(f"step_instructions: --steps takes two numbers, short,long; got {a.steps!r}")
+    if not 0 < short < long <= 300:
+        sys.exit(f"step_instructions: --steps needs 0 < short < long <= 300; got {a.steps!r}")
+
+    with tempfile.TemporaryDirectory() as tmp:
+        runs = [(render, n) for render in (False, True) for n in (short, long)]
+        outs = {r: Path(tmp) / f"cg.{int(r[0])}.{r[1]}" for r in runs}
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            list(pool.map(lambda r: run_callgrind(playtable, a.scene, r[1], r[0], outs[r]), runs))
+        costs = {r: self_costs(outs[r]) for r in runs}
+
+    control = per_step(costs[(False, short)], costs[(False, long)], long - short)
+    both = per_step(costs[(True, short)], costs[(True, long)], long - short)
+    # `bench --render` first runs `bench`'s control steps, then the same steps again with both
+    # cameras rendered after each (and no task check): the difference is one such step.
+    cameras = {k: both.get(k, 0) - control.get(k, 0) for k in set(both) | set(control)}
+
+    def by_part(costs_):
+        out = {}
+        for (name, obj), v in costs_.items():
+            p = part_of(name, obj)
+            out[p] = out.get(p, 0) + v
+        return out
+
+    parts_control, parts_cameras = by_part(control), by_part(cameras)
+    labels = sorted(
+        set(parts_control) | set(parts_cameras),
+        key=lambda p: -(parts_control.get(p, 0) + parts_cameras.get(p, 0)),
+    )
+    top = sorted(cameras.items(), key=lambda kv: -kv[1])[: a.top]
+    top_control = sorted(control.items(), key=lambda kv: -kv[1])[: a.top]
+    if a.json:
+        print(
+            json.dumps(
+                {
+                    "scene": a.scene,
+                    "steps": [short, long],
+                    "control_step": parts_control,
+                    "step_with_cameras": parts_cameras,
+                    "top_control": [[n, o, v] for (n, o), v in top_control],
+                    "top_cameras": [[n, o, v] for (n, o), v in top],
+                },
+                indent=1,
+            )
+        )
+        return
+    total_c, total_r = sum(parts_control.values()), sum(parts_cameras.values())
+    print(f"scene {a.scene}: instructions per step, bench runs of {short} and {long} steps subtracted")
+    print()
+    print("| part | control step (bench: step, observation, task check) | step with both cameras (no task check) |")
+    print("|---|---|---|")
+    for p in labels:
+        c, r = parts_control.get(p, 0), parts_cameras.get(p, 0)
+        if abs(c) < 5e3 and abs(r) < 5e3:
+            continue
+        print(f"| {p} | {c / 1e6:.2f} M | {r / 1e6:.2f} M |")
+    print(f"| **total** | **{total_c / 1e6:.2f} M** | **{total_r / 1e6:.2f} M** |")
+    for title, rows in (("control step", top_control), ("step with both cameras", top)):
+        print()
+        print(f"most expensive functions of the {title} (self instructions per step):")
+        for (name, obj), v in rows:
+            where = f"  [{Path(obj).name}]" if obj else ""
+            print(f"  {v / 1e3:9.1f} K  {name[:110]}{where}")
+
+
+if __name__ == "__main__":
+    main()
