@@ -238,7 +238,7 @@ fn scene_file_errors_name_file_and_field() {
     let actions = write(dir.path(), "ok.jsonl", "[0,0,0,0,0,0,1]\n");
     let cases = [
         (
-            base.replace("substeps = 8", "substeps = 0"),
+            base.replace("substeps = 4", "substeps = 0"),
             "field `physics.substeps`: expected 1..=1000, got 0",
         ),
         (
@@ -254,7 +254,7 @@ fn scene_file_errors_name_file_and_field() {
             "asset `block_tiny.urdf` not found",
         ),
         (
-            base.replace("timestep = 0.004166666666666667", "timestep = \"fast\""),
+            base.replace("timestep = 0.008333333333333333", "timestep = \"fast\""),
             "scene4.toml:8:12: field `physics.timestep`: invalid type: string \"fast\", expected f32",
         ),
     ];

@@ -242,23 +242,25 @@ const STREAMS: [(&str, Bound); 15] = [
             ..ISSUE
         },
     ),
-    // Measured 2026-12-22 at 2 solver x 4 PGS iterations: 7.7 mm and 19.8 degrees; the block
-    // slides 106 mm where CALVIN's slides 101 (docs/fidelity.md, "Blocks"). Reset with that
-    // solver change, from 11.4 mm and 17.4 degrees (110 mm) at 4 x 1.
-    ("push_pink_block_left", block(PINK, 7.8, 20.0)),
-    // Measured 2026-12-22 at 2 x 4: 39.2 mm and 14.3 degrees (the block slides 122 mm,
-    // CALVIN's 84; at 4 x 1 27.9 mm, 22.3 degrees, 111 mm); the gripper 6.9 mm on the one
-    // step CALVIN's closed fingers are driven 6.9 mm past their closed limit by the push.
+    // Measured 2026-12-22 with physics steps of 1/120 s (2 solver x 8 PGS iterations, 50 N
+    // fingers): 6.0 mm and 19.3 degrees (docs/fidelity.md, "Blocks"). Reset with that change,
+    // from 7.7 mm and 19.8 degrees at 1/240 s, 2 x 4 (11.4 mm, 17.4 degrees at 4 x 1).
+    ("push_pink_block_left", block(PINK, 6.1, 19.4)),
+    // Measured 2026-12-22 with physics steps of 1/120 s: 26.2 mm and 15.5 degrees (at 1/240 s,
+    // 2 x 4: 39.2 mm, 14.3 degrees, the block sliding 122 mm where CALVIN's slides 84; at
+    // 4 x 1 27.9 mm, 22.3 degrees, 111 mm); the gripper 7.0 mm on the one step CALVIN's
+    // closed fingers are driven 6.9 mm past their closed limit by the push.
     (
         "push_red_block_right",
         Bound {
-            gripper_mm: 7.0,
-            ..block(RED, 39.3, 14.5)
+            gripper_mm: 7.1,
+            ..block(RED, 26.3, 15.6)
         },
     ),
-    // Yaw measured 2026-12-22 at 2 x 4: 0.2, 0.5 and 1.7 degrees (4 x 1: 0.5, 0.1, 1.1; the
-    // rotation turns the block 83 degrees in CALVIN, 85 here).
-    ("lift_pink_block_table", block(PINK, PART_MM, 1.0)),
+    // Yaw measured 2026-12-22 with physics steps of 1/120 s: 1.4, 0.9 and 0.9 degrees (at
+    // 1/240 s, 2 x 4: 0.2, 0.5, 1.7; 4 x 1: 0.5, 0.1, 1.1; the rotation turns the block 83
+    // degrees in CALVIN).
+    ("lift_pink_block_table", block(PINK, PART_MM, 1.5)),
     ("lift_red_block_table", block(RED, PART_MM, 1.0)),
     ("rotate_red_block_right", block(RED, PART_MM, 2.0)),
 ];
@@ -320,9 +322,12 @@ fn rot_z_single_iteration_steps() -> (Vec<usize>, Vec<usize>) {
 /// 116, 215 and 236 alike; at 4 solver x 1 PGS iterations (the world until 2026-12-22) their
 /// residuals at step 56 (and 176), within 5% (3-5 µm) of each other all along, sat on either
 /// side of it (CALVIN 9.66e-5, playtable 1.01e-4), so CALVIN jumped 4.6 mm for a step and
-/// playtable made the same jump one step later; at 2 x 4 all events fall on the same steps.
-/// The test asserts the events are the same ones (each within a step of the other), 5 mm on
-/// the steps of any that are a step apart and 2 mm on every other step.
+/// playtable made the same jump one step later; at 2 x 4 all events fall on the same steps;
+/// with physics steps of 1/120 s (since 2026-12-22) CALVIN's seven fall on the same steps and
+/// playtable takes two more, at 115 and 235, a step before CALVIN's 116 and 236, with no jump
+/// (TCP within 0.1 mm at every step). The test asserts every event of either stack has one in
+/// the other within a step, 5 mm around any event off the other's step and 2 mm on every
+/// other step.
 #[test]
 fn rot_z() {
     let (theirs, ours) = rot_z_single_iteration_steps();
@@ -331,22 +336,37 @@ fn rot_z() {
         !theirs.is_empty(),
         "the stream crosses CALVIN's IK residual"
     );
-    assert_eq!(theirs.len(), ours.len(), "the same number of events");
-    for (a, b) in theirs.iter().zip(&ours) {
-        assert!(a.abs_diff(*b) <= 1, "CALVIN's at {a}, playtable's at {b}");
+    // Every event of either stack has one in the other within a step.
+    let near = |a: usize, list: &[usize]| list.iter().any(|b| a.abs_diff(*b) <= 1);
+    for a in &theirs {
+        assert!(
+            near(*a, &ours),
+            "CALVIN's at {a}, none of playtable's {ours:?} within a step"
+        );
     }
-    // Where both take it on the same step they agree as on any other; where one is a step
-    // later, that step and the next differ by the jump.
-    let excused: Vec<usize> = theirs
+    for b in &ours {
+        assert!(
+            near(*b, &theirs),
+            "playtable's at {b}, none of CALVIN's {theirs:?} within a step"
+        );
+    }
+    // Where both take it on the same step they agree as on any other; around an event the
+    // other stack takes a step earlier or later (or not at all, with one of its own a step
+    // away), the TCP may differ by the jump.
+    let unmatched: Vec<usize> = theirs
         .iter()
-        .zip(&ours)
-        .filter(|(a, b)| a != b)
-        .flat_map(|(&a, &b)| a.min(b)..=a.max(b) + 1)
+        .filter(|a| !ours.contains(a))
+        .chain(ours.iter().filter(|b| !theirs.contains(b)))
+        .copied()
         .collect();
     assert!(
-        excused.len() <= 6,
-        "at most two events a step apart: {excused:?}"
+        unmatched.len() <= 4,
+        "at most four events off the other stack's step: {unmatched:?}"
     );
+    let excused: Vec<usize> = unmatched
+        .iter()
+        .flat_map(|&a| a.saturating_sub(1)..=a + 2)
+        .collect();
     let reset = read_reset(&fixtures().join("reset_state6.json")).unwrap();
     let actions = read_actions(&fixtures().join("rot_z").join("actions.jsonl")).unwrap();
     let reference = calvin("rot_z");

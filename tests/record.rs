@@ -50,7 +50,7 @@ fn a_recorded_rollout_holds_every_message_with_its_schema() {
     let (mcap_path, log) = record_demo(dir.path(), "D");
     let bytes = std::fs::read(&mcap_path).unwrap();
     let steps = 50u64;
-    // 8 substeps of 1/240 s (as an f32): 1/30 s.
+    // 4 physics steps of 1/120 s (as an f32): 1/30 s.
     let period = playtable::sim::Scene::load("D").unwrap().control_period();
     let period_ns = (period * 1e9).round() as u64;
     assert_eq!(period_ns / 1000, 33_333);
@@ -528,11 +528,19 @@ fn varied_chains_look_different_are_reproducible_and_replay() {
             .collect()
     };
     // The same chains are asked for; D's variation changes block sizes and may add a
-    // distractor, so the steps may differ from the plain run, but not between varied runs.
+    // distractor, so the steps (and where a chain ends) may differ from the plain run, but not
+    // between varied runs. A chain lists the instructions of the subtasks it reached.
     for (p, v) in lines(&plain).iter().zip(lines(&varied)) {
-        for k in ["index", "state", "tasks", "instructions"] {
+        for k in ["index", "state", "tasks"] {
             assert_eq!(p[k], v[k], "{k}");
         }
+        let (a, b) = (
+            p["instructions"].as_array().unwrap(),
+            v["instructions"].as_array().unwrap(),
+        );
+        let n = a.len().min(b.len());
+        assert!(n > 0, "both runs reach the first subtask");
+        assert_eq!(a[..n], b[..n], "instructions");
     }
     assert_eq!(
         std::fs::read(varied.join("chains.jsonl")).unwrap(),

@@ -68,7 +68,7 @@ fn every_documented_problem_is_found_and_located() {
         ),
         (
             "type",
-            BASE.replacen("timestep = 0.004166666666666667", "timestep = \"fast\"", 1),
+            BASE.replacen("timestep = 0.008333333333333333", "timestep = \"fast\"", 1),
             format!("type.toml:{ts}:12: field `physics.timestep`: invalid type: string \"fast\", expected f32"),
         ),
         (
@@ -91,10 +91,10 @@ fn every_documented_problem_is_found_and_located() {
         ),
         (
             "value",
-            BASE.replacen("substeps = 8", "substeps = 0", 1),
+            BASE.replacen("substeps = 4", "substeps = 0", 1),
             format!(
                 "value.toml:{}:1: field `physics.substeps`: expected 1..=1000, got 0",
-                line_of(BASE, "substeps = 8")
+                line_of(BASE, "substeps = 4")
             ),
         ),
         (
@@ -241,7 +241,7 @@ fn every_documented_problem_is_found_and_located() {
 #[test]
 fn all_problems_are_reported_not_just_the_first() {
     let dir = tempfile::tempdir().unwrap();
-    let text = BASE.replacen("substeps = 8", "substeps = 0", 1).replacen(
+    let text = BASE.replacen("substeps = 4", "substeps = 0", 1).replacen(
         "fov_deg = 10.0",
         "fov_deg = 190.0",
         1,
@@ -359,13 +359,26 @@ fn physics_and_block_counts_are_bounded() {
     let (code, err) = validate(
         dir.path(),
         "pgs.toml",
-        &BASE.replacen("pgs_iterations = 4", "pgs_iterations = 0", 1),
+        &BASE.replacen("pgs_iterations = 8", "pgs_iterations = 0", 1),
     );
     assert_eq!(code, Some(1), "{err}");
     assert!(
         err.contains("field `physics.pgs_iterations`: expected 1..=100, got 0"),
         "{err}"
     );
+    // A servo period of 0 would ask for infinitely many servo updates per physics step.
+    for (name, period) in [("period0.toml", "0.0"), ("period_tiny.toml", "1e-9")] {
+        let (code, err) = validate(
+            dir.path(),
+            name,
+            &format!("{BASE}\n[robot.control]\nservo_period = {period}\n"),
+        );
+        assert_eq!(code, Some(1), "{err}");
+        assert!(
+            err.contains("field `robot.control.servo_period`: expected a period > 0 s"),
+            "{err}"
+        );
+    }
     let block =
         "\n[[blocks]]\nname = \"b{i}\"\nurdf = \"block_small.urdf\"\ncolor = [0.5, 0.5, 0.5]\n";
     let many: String = (0..17)

@@ -194,6 +194,22 @@ impl Robot {
         self.observed_tcp
     }
 
+    /// Moves the observed TCP to one servo period before the end of the control step, when
+    /// the last physics step (of `dt` seconds) was longer than that: pybullet's cached pose
+    /// is one of its 1/240 s steps old, so with physics steps of 1/120 s it lies halfway
+    /// through the last one (interpolated between its start and its end).
+    pub fn finish_step(&mut self, world: &PhysicsWorld, dt: f32) {
+        let t = 1.0 - self.control.servo_period / dt;
+        if t > 0.0 {
+            let end = self.tcp(world);
+            let start = self.observed_tcp;
+            self.observed_tcp = TcpPose {
+                position: start.position.lerp(end.position, t),
+                rotation: start.rotation.slerp(end.rotation, t),
+            };
+        }
+    }
+
     /// Teleports the arm and fingers, resets the controller target to the measured TCP.
     pub fn reset(
         &mut self,
@@ -382,9 +398,10 @@ impl Robot {
         self.observed_tcp = self.tcp(world);
         let c = &self.control;
         let arm_cap = c.arm_max_velocity;
+        let share = servo_share(c.servo_gain, dt, c.servo_period);
         for (h, target) in self.arm.iter().zip(self.arm_target) {
             let q = joints::position(&world.multibody_joints, *h);
-            let speed = (c.servo_gain * (target - q) / dt).clamp(-arm_cap, arm_cap);
+            let speed = (share * (target - q) / dt).clamp(-arm_cap, arm_cap);
             let (data, axis) = joints::data_mut(&mut world.multibody_joints, *h);
             data.set_motor_velocity(axis, speed, c.arm_damping);
             data.set_motor_max_force(axis, c.arm_max_force);
@@ -407,7 +424,7 @@ impl Robot {
         data.set_motor_max_force(axis, 2.0 * force);
         if self.gripper_action > 0.0 {
             let cap = c.finger_max_velocity;
-            let speed = (c.servo_gain * error / dt).clamp(-cap, cap);
+            let speed = (share * error / dt).clamp(-cap, cap);
             self.finger_last = (position, speed * dt);
             data.set_motor_velocity(axis, speed, c.arm_damping);
             return;
@@ -428,7 +445,7 @@ impl Robot {
             error
         } else {
             // The motion the servo would make this step, less the spring's overshoot.
-            (c.servo_gain * error).clamp(-c.finger_max_velocity * dt, c.finger_max_velocity * dt)
+            (share * error).clamp(-c.finger_max_velocity * dt, c.finger_max_velocity * dt)
                 / c.spring_overshoot
         };
         self.finger_last = (position, lead);
@@ -438,5 +455,40 @@ impl Robot {
         // constraint (1e8) with the servo's speed as its velocity target closed 1.8x faster
         // than CALVIN's (rapier applies the bias on each of its solver substeps).
         data.set_motor_position(axis, position + lead, 2.0e5, 200.0);
+    }
+}
+
+/// The share of a joint's error pybullet's servo closes over a physics step of `dt`: `gain`
+/// per servo `period`, compounded when the step spans several periods (two updates of 0.1
+/// close 0.1 + 0.9 · 0.1 = 0.19). Exactly `gain` for a step of one period or less.
+fn servo_share(gain: f32, dt: f32, period: f32) -> f32 {
+    let periods = (dt / period).round().max(1.0) as u32;
+    let (mut share, mut left) = (0.0, 1.0);
+    for _ in 0..periods {
+        share += gain * left;
+        left *= 1.0 - gain;
+    }
+    share
+}
+
+#[cfg(test)]
+mod tests {
+    use super::servo_share;
+
+    #[test]
+    fn a_step_of_one_servo_period_closes_the_gain_exactly() {
+        // Bit for bit: the world at CALVIN's 1/240 s step must not move.
+        for gain in [0.1f32, 0.3, 1.0] {
+            assert_eq!(servo_share(gain, 1.0 / 240.0, 1.0 / 240.0), gain);
+            assert_eq!(servo_share(gain, 1.0 / 480.0, 1.0 / 240.0), gain);
+        }
+    }
+
+    #[test]
+    fn a_longer_step_closes_what_that_many_updates_close() {
+        let two = servo_share(0.1, 1.0 / 120.0, 1.0 / 240.0);
+        assert!((two - 0.19).abs() < 1e-6, "{two}");
+        let eight = servo_share(0.1, 1.0 / 30.0, 1.0 / 240.0);
+        assert!((eight - (1.0 - 0.9f32.powi(8))).abs() < 1e-6, "{eight}");
     }
 }

@@ -87,9 +87,11 @@ impl SceneSource {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PhysicsConfig {
-    /// Physics time step in seconds.
+    /// Physics time step in seconds: 1/120 s, two of CALVIN's 1/240 s pybullet steps (the
+    /// servo closes two updates' worth of a joint's error in it, `robot.control.servo_period`;
+    /// halving the steps halved physics' cost, README "Speed").
     pub timestep: f32,
-    /// Physics steps per control step.
+    /// Physics steps per control step (4 of 1/120 s make CALVIN's 30 Hz).
     pub substeps: u32,
     /// Gravity vector in m/s².
     pub gravity: [f32; 3],
@@ -103,9 +105,10 @@ pub struct PhysicsConfig {
     /// rebuilds every multibody's mass matrix (the largest cost of a step).
     pub solver_iterations: usize,
     /// PGS iterations inside each solver iteration (rapier's `num_internal_pgs_iterations`):
-    /// the constraints solved again without a new mass matrix. rapier's default is 1; 4
-    /// settle friction as CALVIN's does (a held block does not creep) at half the solver
-    /// iterations' cost (README "Speed").
+    /// the constraints solved again without a new mass matrix. rapier's default is 1; 8
+    /// settle friction as CALVIN's does (a held block does not creep) and keep the button
+    /// stream's closed fingers on CALVIN's at a fraction of the solver iterations' cost
+    /// (README "Speed").
     pub pgs_iterations: usize,
     /// Distance (m) under which two shapes count as touching in contact snapshots.
     pub contact_distance: f32,
@@ -114,14 +117,14 @@ pub struct PhysicsConfig {
 impl Default for PhysicsConfig {
     fn default() -> Self {
         Self {
-            timestep: 1.0 / 240.0,
-            substeps: 8,
+            timestep: 1.0 / 120.0,
+            substeps: 4,
             gravity: [0.0, 0.0, -9.8],
             length_unit: 0.1,
             contact_natural_frequency: 240.0,
             static_contact_natural_frequency: 480.0,
             solver_iterations: 2,
-            pgs_iterations: 4,
+            pgs_iterations: 8,
             contact_distance: 0.001,
         }
     }
@@ -181,6 +184,11 @@ pub struct RobotControl {
     /// (pybullet's `POSITION_CONTROL` with its default `positionGain` 0.1, which CALVIN uses:
     /// a commanded velocity of `gain · error / dt`).
     pub servo_gain: f32,
+    /// How often pybullet's servo acts (s; CALVIN's physics step, 1/240). A physics step
+    /// that spans several periods closes the compounded share of the error, as that many
+    /// servo updates would (`1 - (1 - gain)^n`: 0.19 for a step of 1/120 s); a shorter step
+    /// closes `servo_gain` per step.
+    pub servo_period: f32,
     /// Arm joint speed cap (rad/s; CALVIN's `max_velocity` 2).
     pub arm_max_velocity: f32,
     /// Finger speed cap (m/s per finger; CALVIN's `maxVelocity=1`).
@@ -194,14 +202,18 @@ pub struct RobotControl {
     pub gripper_open_width: f32,
     /// Finger motor force when opening (N).
     pub gripper_open_force: f32,
-    /// Finger motor force when closing (N).
+    /// Finger motor force when closing (N, per finger). CALVIN's is 200; the default is 50
+    /// (a deviation, docs/fidelity.md): the solver's error on a block pinched between two
+    /// fingers grows with force x substep length squared, and at 200 N with substeps of
+    /// 1/240 s a held block shook loose within 2 s (at 1/480 s, the world until 2026-12-22,
+    /// 200 N held). 50 N holds the 1 kg blocks without slip (`sim/tests/manipulation.rs`).
     pub gripper_close_force: f32,
     /// How far past its setpoint the closing fingers' spring carries them in one physics step,
     /// as a factor of the setpoint's lead; the lead is divided by it, so the fingers move what
-    /// CALVIN's servo moves them. It depends on the solver: 0.95 fits the fixture `gripper` at
-    /// 2 solver x 4 PGS iterations (the default: closing widths 34.7, 15.0, 6.5, 2.8 mm against
-    /// CALVIN's 34.4, 14.8, 6.4, 2.7); 1.107 fitted at 4 x 1 (free fingers closed by 0.889 of
-    /// the error per physics step where CALVIN's servo closes 0.9).
+    /// CALVIN's servo moves them. It depends on the solver: 1.0 fits the fixture `gripper` with
+    /// physics steps of 1/120 s at 2 solver x 8 PGS iterations (the default: widths within 0.4
+    /// mm of CALVIN's); 0.95 fitted at 1/240 s, 2 x 4; 1.107 at 1/240 s, 4 x 1 (free fingers
+    /// closed by 0.889 of the error per physics step where CALVIN's servo closes 0.9).
     pub spring_overshoot: f32,
     /// Friction of the robot links.
     pub friction: f32,
@@ -227,14 +239,15 @@ impl Default for RobotControl {
             max_rel_pos: 0.02,
             max_rel_orn: 0.05,
             servo_gain: 0.1,
+            servo_period: 1.0 / 240.0,
             arm_max_velocity: 2.0,
             finger_max_velocity: 1.0,
             arm_damping: 1.0e5,
             arm_max_force: 200.0,
             gripper_open_width: 0.08,
             gripper_open_force: 2.0,
-            gripper_close_force: 200.0,
-            spring_overshoot: 0.95,
+            gripper_close_force: 50.0,
+            spring_overshoot: 1.0,
             friction: 0.5,
             finger_friction: 1.0,
         }

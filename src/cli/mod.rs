@@ -51,7 +51,7 @@ enum Command {
     Info(info::InfoCommand),
     /// Run an action file and write one JSON line per control step.
     Rollout(rollout::RolloutCommand),
-    /// Time one control step (8 physics substeps + IK + observation vectors), and with
+    /// Time one control step (4 physics steps + IK + observation vectors), and with
     /// `--render` also rendering both cameras and reading colour and depth back.
     Bench(bench::BenchCommand),
     /// Score a policy on CALVIN's long-horizon protocol (`eval merge DIR...` combines shards).

@@ -103,6 +103,12 @@ impl Scene {
                 "a share of the error",
             ),
             (
+                "robot.control.servo_period".into(),
+                vec![c.servo_period],
+                1.0,
+                "seconds",
+            ),
+            (
                 "robot.control.arm_max_velocity".into(),
                 vec![c.arm_max_velocity],
                 HIGH,
@@ -450,6 +456,16 @@ impl Scene {
             bad(
                 "robot.control.spring_overshoot",
                 format!("expected a factor in 0.5..=2, got {overshoot}"),
+            );
+        }
+        let period = self.robot.control.servo_period;
+        if !(period.is_finite() && period > 0.0 && p.timestep / period <= 1000.0) {
+            bad(
+                "robot.control.servo_period",
+                format!(
+                    "expected a period > 0 s and at least 1/1000 of physics.timestep ({} s), got {period}",
+                    p.timestep
+                ),
             );
         }
         if !(p.contact_distance.is_finite() && p.contact_distance >= 0.0) {

@@ -64,6 +64,7 @@ impl World {
                 break;
             }
         }
+        self.robot.finish_step(&self.phys, dt);
         let simulated = Instant::now();
         self.update_lights();
         self.steps += 1;
