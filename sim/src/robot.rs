@@ -388,12 +388,14 @@ impl Robot {
     }
 
     /// Sets the motors for one physics step of `dt` seconds, as pybullet's `POSITION_CONTROL`
-    /// servo does on every step: each joint is asked for `gain · error / dt`, at most its
-    /// speed cap, with at most its force. Called before every physics substep, so the arm
+    /// servo does on every step: each joint is asked for `gain · error / dt` (compounded over
+    /// the servo periods the step spans, `servo_share`), at most its speed cap, with at most
+    /// its force. Called before every physics step, so the arm
     /// and the gripper approach their targets over several control steps as CALVIN's do
     /// (fixture `step_x`: 9.8, 15.1, 17.5 mm per step under a constant action; `gripper`:
     /// 34.4, 14.8, 6.4 mm closing) instead of in one. Records the TCP first: the pose
-    /// [`Robot::observed_tcp`] reports once the step is taken.
+    /// [`Robot::observed_tcp`] reports once the step is taken ([`Robot::finish_step`] moves
+    /// it on when the step is longer than a servo period).
     pub fn servo(&mut self, world: &mut PhysicsWorld, dt: f32) {
         self.observed_tcp = self.tcp(world);
         let c = &self.control;
