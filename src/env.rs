@@ -1,7 +1,7 @@
 //! `Env`: the simulated world plus its cameras, rendered off-screen.
 
 use playtable_render::{
-    CameraSpec, Frame, Item, Lens, Lighting, Material, Pattern, Renderer, Shape, View,
+    CameraSpec, Frame, Item, Layer, Lens, Lighting, Material, Pattern, Renderer, Shape, View,
 };
 use playtable_sim::urdf::VisualGeometry;
 use playtable_sim::{Action, Finish, Scene, World};
@@ -237,7 +237,13 @@ pub fn items(world: &World) -> Vec<Item> {
                     color: v.rgba,
                     pattern,
                 },
-                fixed: v.fixed,
+                layer: if v.fixed {
+                    Layer::Fixed
+                } else if v.moving {
+                    Layer::Moving
+                } else {
+                    Layer::Resting
+                },
             }
         })
         .collect()

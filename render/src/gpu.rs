@@ -8,10 +8,11 @@ use bytemuck::{Pod, Zeroable};
 use glam::{Mat3, Mat4};
 use wgpu::util::DeviceExt;
 
-use crate::background::{Kept, Plan};
+use crate::background::{Background, Kept, Plan};
 use crate::mesh::{MeshData, Vertex};
 use crate::{
-    CameraSpec, Frame, Item, Lighting, MeshId, Pattern, RenderError, RenderStats, Shape, View,
+    CameraSpec, Frame, Item, Layer, Lighting, MeshId, Pattern, RenderError, RenderStats, Shape,
+    View, RESTING_GRID,
 };
 
 pub(crate) const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
@@ -72,7 +73,7 @@ struct GpuMesh {
 struct Placed {
     mesh: MeshId,
     pattern: Pattern,
-    fixed: bool,
+    layer: Layer,
     instance: Instance,
     centre: glam::Vec3,
     radius: f32,
@@ -88,8 +89,9 @@ struct Targets {
     color_view: wgpu::TextureView,
     depth_view: wgpu::TextureView,
     padded_row: u32,
-    /// This camera slot's kept background of fixed items (see `background.rs`).
-    kept: Kept,
+    /// This camera slot's kept backgrounds (see `background.rs`): of its fixed items, and of
+    /// its fixed and resting items.
+    kept: [Kept; 2],
 }
 
 impl Targets {
@@ -99,11 +101,11 @@ impl Targets {
     }
 }
 
-/// A camera's draw calls: its fixed items' first, then its moving items'.
+/// A camera's draw calls by [`Layer`]: its fixed items', its resting items', its moving
+/// items', drawn in that order.
 #[derive(Default)]
 struct ViewDraws {
-    fixed: Vec<Draw>,
-    moving: Vec<Draw>,
+    layers: [Vec<Draw>; 3],
 }
 
 /// Where a pass draws: colour, linear depth and z, and whether z is kept after the pass.
@@ -467,7 +469,7 @@ impl Renderer {
             linear_depth,
             z,
             padded_row: align(width * 4, wgpu::COPY_BYTES_PER_ROW_ALIGNMENT),
-            kept: Kept::default(),
+            kept: Default::default(),
         };
         if slot < self.targets.len() {
             self.targets[slot] = targets;
@@ -566,8 +568,8 @@ impl Renderer {
                 .collect();
             let eye = glam::Vec3::from(c.eye);
             let mut list = ViewDraws::default();
-            for (fixed, into) in [(true, &mut list.fixed), (false, &mut list.moving)] {
-                let items = seen.iter().copied().filter(|p| p.fixed == fixed);
+            for (layer, into) in LAYERS.iter().zip(&mut list.layers) {
+                let items = seen.iter().copied().filter(|p| p.layer == *layer);
                 *into = batch(items, eye, &mut flat);
             }
             draws.push(list);
@@ -610,14 +612,21 @@ impl Renderer {
             };
             self.queue
                 .write_buffer(&self.uniforms[slot].0, 0, bytemuck::bytes_of(&u));
-            let key = background_key(&u, c, &draws[slot].fixed, &flat);
             let t = &mut self.targets[slot];
             let size = (t.width, t.height);
-            plans.push(if self.keeps {
-                t.kept.plan(key, &self.device, size)
-            } else {
-                Plan::Whole
-            });
+            let [fixed, resting, _] = &draws[slot].layers;
+            // The background of the fixed and resting items first; the one of the fixed items
+            // only when that is not reused (its plan draws into it when it says Keep).
+            let mut plan = [Plan::Whole; 2];
+            if self.keeps {
+                let key = background_key(&u, c, &[fixed, resting], &flat);
+                plan[1] = t.kept[1].plan(key, &self.device, size);
+                if plan[1] != Plan::Reuse {
+                    let key = background_key(&u, c, &[fixed], &flat);
+                    plan[0] = t.kept[0].plan(key, &self.device, size);
+                }
+            }
+            plans.push(plan);
         }
         self.readback_of(size.max(4));
         let readback = self.readback.as_ref().expect("allocated above");
@@ -627,6 +636,9 @@ impl Renderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("frame"),
             });
+        // Per camera, the first layer its last pass draws (the ones before it come from a kept
+        // background).
+        let mut firsts = Vec::with_capacity(slots.len());
         for (slot, (_, c)) in slots.iter().enumerate() {
             let t = &self.targets[slot];
             let uniform = &self.uniforms[slot].1;
@@ -638,36 +650,15 @@ impl Renderer {
                 keep_z: false,
                 load: false,
             };
-            match (plans[slot], t.kept.background()) {
-                (Plan::Keep | Plan::Reuse, Some(kept)) => {
-                    if plans[slot] == Plan::Keep {
-                        let into = Attachments {
-                            color: &kept.color,
-                            depth: &kept.depth,
-                            z: &kept.z,
-                            keep_z: true,
-                            load: false,
-                        };
-                        self.encode_pass(&mut encoder, &into, uniform, c.far, &[&d.fixed]);
-                    }
-                    for (from, to) in kept.textures().into_iter().zip(t.textures()) {
-                        encoder.copy_texture_to_texture(
-                            from.as_image_copy(),
-                            to.as_image_copy(),
-                            to.size(),
-                        );
-                    }
-                    let target = Attachments {
-                        load: true,
-                        ..target
-                    };
-                    self.encode_pass(&mut encoder, &target, uniform, c.far, &[&d.moving]);
-                }
-                _ => {
-                    let all: [&[Draw]; 2] = [&d.fixed, &d.moving];
-                    self.encode_pass(&mut encoder, &target, uniform, c.far, &all);
-                }
-            }
+            let first =
+                self.encode_backgrounds(&mut encoder, t, plans[slot], &d.layers, uniform, c.far);
+            firsts.push(first);
+            let target = Attachments {
+                load: first > 0,
+                ..target
+            };
+            let rest: Vec<&[Draw]> = d.layers[first..].iter().map(Vec::as_slice).collect();
+            self.encode_pass(&mut encoder, &target, uniform, c.far, &rest);
             for (k, tex) in [&t.color, &t.linear_depth].into_iter().enumerate() {
                 encoder.copy_texture_to_buffer(
                     wgpu::TexelCopyTextureInfo {
@@ -728,19 +719,11 @@ impl Renderer {
         }
         readback.unmap();
         let copied = Instant::now();
-        // What was drawn: a camera over its kept background drew only its moving items.
-        let drawn: Vec<&Draw> = slots
+        // What the cameras' last passes drew: over a kept background, only the layers after it.
+        let drawn: Vec<&Draw> = draws
             .iter()
-            .zip(&draws)
-            .zip(&plans)
-            .flat_map(|((_, d), plan)| {
-                let fixed = if *plan == Plan::Reuse {
-                    &[][..]
-                } else {
-                    &d.fixed[..]
-                };
-                fixed.iter().chain(&d.moving)
-            })
+            .zip(&firsts)
+            .flat_map(|(d, first)| d.layers[*first..].iter().flatten())
             .collect();
         self.timings = RenderStats {
             prepare: prepared - started,
@@ -753,14 +736,22 @@ impl Renderer {
                 .map(|d| u64::from(self.meshes[d.mesh.0].count / 3) * d.instances.len() as u64)
                 .sum(),
             draws: drawn.len() as u64,
-            kept: plans.iter().filter(|p| **p != Plan::Whole).count() as u64,
+            kept: firsts.iter().filter(|f| **f > 0).count() as u64,
         };
         Ok(out)
     }
 
     /// An item as an instance of a unit mesh, with the world sphere around it.
     fn place(&mut self, item: &Item) -> Placed {
-        let (mesh, instance) = self.instance(item);
+        let (mesh, instance) = if item.layer == Layer::Resting {
+            let mut snapped = *item;
+            for x in &mut snapped.world_from_item {
+                *x = (*x / RESTING_GRID).round() * RESTING_GRID;
+            }
+            self.instance(&snapped)
+        } else {
+            self.instance(item)
+        };
         let model = Mat4::from_cols_array(&instance.model);
         let (centre, radius) = self.meshes[mesh.0].bound;
         let scale = [model.x_axis, model.y_axis, model.z_axis]
@@ -770,7 +761,7 @@ impl Renderer {
         Placed {
             mesh,
             pattern: item.material.pattern,
-            fixed: item.fixed,
+            layer: item.layer,
             instance,
             centre: model.transform_point3(centre),
             radius: radius * scale,
@@ -792,6 +783,65 @@ impl Renderer {
             color: item.material.color,
         };
         (mesh, inst)
+    }
+
+    /// Records what a camera's kept backgrounds need this frame (`plan`: of its fixed items,
+    /// and of its fixed and resting items), and the copy of the newest one that applies into
+    /// its targets. Returns the first layer the camera's own pass still draws: 0 when nothing
+    /// was copied in (the pass clears), else the layer after the copied background.
+    fn encode_backgrounds(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        t: &Targets,
+        plan: [Plan; 2],
+        layers: &[Vec<Draw>; 3],
+        uniform: &wgpu::BindGroup,
+        far: f32,
+    ) -> usize {
+        let [fixed, resting, _] = layers;
+        let [kept0, kept1] = [t.kept[0].background(), t.kept[1].background()];
+        if let (Plan::Reuse, Some(b1)) = (plan[1], kept1) {
+            copy_textures(encoder, b1.textures(), t.textures());
+            return 2;
+        }
+        let b0 = match (plan[0], kept0) {
+            (Plan::Keep, Some(b0)) => {
+                self.encode_pass(encoder, &into_background(b0, false), uniform, far, &[fixed]);
+                Some(b0)
+            }
+            (Plan::Reuse, Some(b0)) => Some(b0),
+            _ => None,
+        };
+        match ((plan[1], kept1), b0) {
+            ((Plan::Keep, Some(b1)), Some(b0)) => {
+                copy_textures(encoder, b0.textures(), b1.textures());
+                self.encode_pass(
+                    encoder,
+                    &into_background(b1, true),
+                    uniform,
+                    far,
+                    &[resting],
+                );
+                copy_textures(encoder, b1.textures(), t.textures());
+                2
+            }
+            ((Plan::Keep, Some(b1)), None) => {
+                self.encode_pass(
+                    encoder,
+                    &into_background(b1, false),
+                    uniform,
+                    far,
+                    &[fixed, resting],
+                );
+                copy_textures(encoder, b1.textures(), t.textures());
+                2
+            }
+            (_, Some(b0)) => {
+                copy_textures(encoder, b0.textures(), t.textures());
+                1
+            }
+            (_, None) => 0,
+        }
     }
 
     /// Records one camera's render pass into `at`: clear (or load), then `draws` in order.
@@ -930,15 +980,46 @@ fn batch<'i>(
     list
 }
 
-/// Every byte a camera's image of its fixed items depends on: its uniform (view, projection,
-/// light), size and far plane, and each fixed draw's mesh, pattern and instances.
-fn background_key(u: &CameraUniform, c: &CameraSpec, fixed: &[Draw], flat: &[Instance]) -> Vec<u8> {
-    let mut key = Vec::with_capacity(160 + fixed.len() * 24);
+/// Where a pass draws into a kept background.
+fn into_background(b: &Background, load: bool) -> Attachments<'_> {
+    Attachments {
+        color: &b.color,
+        depth: &b.depth,
+        z: &b.z,
+        keep_z: true,
+        load,
+    }
+}
+
+/// Copies colour, linear depth and z from one set of textures to another of the same size.
+fn copy_textures(
+    encoder: &mut wgpu::CommandEncoder,
+    from: [&wgpu::Texture; 3],
+    to: [&wgpu::Texture; 3],
+) {
+    for (from, to) in from.into_iter().zip(to) {
+        encoder.copy_texture_to_texture(from.as_image_copy(), to.as_image_copy(), to.size());
+    }
+}
+
+/// The layers in drawing order.
+const LAYERS: [Layer; 3] = [Layer::Fixed, Layer::Resting, Layer::Moving];
+
+/// Every byte a camera's image of the items of `layers` depends on: its uniform (view,
+/// projection, light), size and far plane, and each of their draws' mesh, pattern and
+/// instances.
+fn background_key(
+    u: &CameraUniform,
+    c: &CameraSpec,
+    layers: &[&Vec<Draw>],
+    flat: &[Instance],
+) -> Vec<u8> {
+    let mut key = Vec::with_capacity(160 + layers.iter().map(|l| l.len()).sum::<usize>() * 24);
     key.extend_from_slice(bytemuck::bytes_of(u));
     for n in [c.width, c.height, c.far.to_bits()] {
         key.extend_from_slice(&n.to_le_bytes());
     }
-    for d in fixed {
+    for d in layers.iter().copied().flatten() {
         key.extend_from_slice(&(d.mesh.0 as u64).to_le_bytes());
         key.push(pipeline_index(d.pattern) as u8);
         let range = d.instances.start as usize..d.instances.end as usize;

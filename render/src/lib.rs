@@ -106,12 +106,31 @@ pub struct Item {
     pub world_from_item: [f32; 16],
     /// Material.
     pub material: Material,
-    /// The item stays where it is from frame to frame (the floor, the desk's body, the robot's
-    /// base). A camera draws its fixed items before its moving ones, so a depth tie goes to
-    /// the fixed item; a camera that has not moved keeps their image and draws only the
-    /// moving items over it, with the same bits as drawing everything.
-    pub fixed: bool,
+    /// How often the item moves, which decides when it is drawn: see [`Layer`].
+    pub layer: Layer,
 }
+
+/// How often an item moves. A camera draws its fixed items first, then its resting ones,
+/// then its moving ones (so a depth tie goes to the earlier layer), and a camera that has
+/// not moved keeps the image of its first layers for as long as they look the same, drawing
+/// only the rest over it, with the same bits as drawing everything (`background.rs`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Layer {
+    /// Never moves: the floor, the desk's body, the robot's base.
+    Fixed,
+    /// Moves now and then and lies still in between: the desk's parts, the blocks. Drawn at
+    /// its transform rounded to [`RESTING_GRID`], so that a body at rest, which the solver
+    /// nudges in its last bits every step, keeps the same image.
+    Resting,
+    /// Moves nearly every frame: the robot's arm and fingers.
+    Moving,
+}
+
+/// The step (m for translations, unitless for the rotation part) a [`Layer::Resting`]
+/// item's transform is rounded to before drawing: 0.1 mm, well under a pixel of either of
+/// CALVIN's cameras (about 4 mm at the desk for the static one, 1 mm at 5 cm for the
+/// gripper's).
+pub const RESTING_GRID: f32 = 1e-4;
 
 /// One camera's output.
 #[derive(Debug, Clone, PartialEq)]

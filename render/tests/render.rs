@@ -1,6 +1,6 @@
 //! The renderer on whatever adapter this machine has (Mesa's lavapipe/llvmpipe without a GPU).
 
-use playtable_render::{CameraSpec, Item, Lens, Material, Pattern, Renderer, Shape};
+use playtable_render::{CameraSpec, Item, Layer, Lens, Material, Pattern, Renderer, Shape};
 
 fn translation(x: f32, y: f32, z: f32) -> [f32; 16] {
     [
@@ -24,13 +24,13 @@ fn depth_and_colour_where_geometry_says() {
             shape: Shape::Box([0.2, 0.2, 0.2]),
             world_from_item: translation(2.0, 0.0, 0.0),
             material: plain([1.0, 0.0, 0.0]),
-            fixed: false,
+            layer: Layer::Moving,
         },
         Item {
             shape: Shape::Sphere(0.1),
             world_from_item: translation(3.0, 0.5, 0.0),
             material: plain([0.0, 0.0, 1.0]),
-            fixed: false,
+            layer: Layer::Moving,
         },
     ];
     let cams = [
@@ -108,7 +108,7 @@ fn same_input_renders_bit_identical_images() {
             color: [0.7, 0.5, 0.3, 1.0],
             pattern: Pattern::Wood,
         },
-        fixed: false,
+        layer: Layer::Moving,
     }];
     let cams = [CameraSpec::look_at(
         Lens::new(50, 40, 45.0, 0.01, 4.0),
@@ -131,7 +131,7 @@ fn cameras_of_one_size_each_get_their_own_image() {
         shape: Shape::Box([0.2, 0.2, 0.2]),
         world_from_item: translation(2.0, 0.0, 0.0),
         material: plain([0.0, 1.0, 0.0]),
-        fixed: false,
+        layer: Layer::Moving,
     }];
     let lens = Lens::new(20, 20, 40.0, 0.01, 10.0);
     let near = CameraSpec::look_at(lens, [0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
@@ -155,9 +155,10 @@ fn bad_cameras_are_refused() {
 }
 
 #[test]
-fn coplanar_faces_show_fixed_then_plain_surfaces_first_then_the_nearer_item_then_the_first() {
-    // Depth ties go to what is drawn first: fixed items before moving ones (so that a kept
-    // background of fixed items is exact), then plain surfaces before wood before the
+fn coplanar_faces_show_fixed_then_resting_then_plain_surfaces_first_then_the_nearer_item_then_the_first(
+) {
+    // Depth ties go to what is drawn first: fixed items before resting ones before moving
+    // ones (so that a kept background of the first layers is exact), then plain surfaces before wood before the
     // checker floor, then the item whose centre is nearer the first camera (front to back:
     // the orders that keep a software rasterizer from shading what is then covered), then
     // the item that comes first.
@@ -169,7 +170,7 @@ fn coplanar_faces_show_fixed_then_plain_surfaces_first_then_the_nearer_item_then
         shape: Shape::Box([0.4, 0.4, 0.4]),
         world_from_item: translation(2.0, 0.0, 0.0),
         material: plain([1.0, 0.0, 0.0]),
-        fixed: false,
+        layer: Layer::Moving,
     };
     let blue = Item {
         material: wood,
@@ -196,7 +197,16 @@ fn coplanar_faces_show_fixed_then_plain_surfaces_first_then_the_nearer_item_then
         ..red
     };
     let fixed_blue = Item {
-        fixed: true,
+        layer: Layer::Fixed,
+        world_from_item: translation(2.0, 0.0, 0.1),
+        ..blue
+    };
+    let resting_red = Item {
+        layer: Layer::Resting,
+        ..red
+    };
+    let resting_far_blue = Item {
+        layer: Layer::Resting,
         world_from_item: translation(2.0, 0.0, 0.1),
         ..blue
     };
@@ -215,6 +225,16 @@ fn coplanar_faces_show_fixed_then_plain_surfaces_first_then_the_nearer_item_then
             [far_green, fixed_blue],
             2,
             "fixed blue, farther than moving green",
+        ),
+        (
+            [far_green, resting_far_blue],
+            2,
+            "resting wood blue, farther than moving plain green",
+        ),
+        (
+            [resting_red, fixed_blue],
+            2,
+            "fixed wood blue, listed after resting plain red",
         ),
     ] {
         let px = centre(&r.render(&items, &cam).unwrap()[0]);
@@ -239,7 +259,7 @@ fn views_rendered_together_equal_each_alone() {
             color: [0.8, 0.6, 0.3, 1.0],
             pattern: Pattern::Wood,
         },
-        fixed: false,
+        layer: Layer::Moving,
     }];
     let b = [Item {
         shape: Shape::Box([5.0, 5.0, 0.1]),
@@ -248,7 +268,7 @@ fn views_rendered_together_equal_each_alone() {
             color: [1.0, 1.0, 1.0, 1.0],
             pattern: Pattern::Checker,
         },
-        fixed: false,
+        layer: Layer::Moving,
     }];
     let lens = Lens::new(32, 24, 50.0, 0.01, 6.0);
     let cams = [
@@ -302,7 +322,7 @@ fn a_camera_that_stands_still_keeps_its_fixed_items_image_with_the_same_bits() {
             color: [1.0; 4],
             pattern: Pattern::Checker,
         },
-        fixed: true,
+        layer: Layer::Fixed,
     };
     let desk = Item {
         shape: Shape::Box([0.6, 1.2, 0.4]),
@@ -311,7 +331,7 @@ fn a_camera_that_stands_still_keeps_its_fixed_items_image_with_the_same_bits() {
             color: [0.7, 0.5, 0.3, 1.0],
             pattern: Pattern::Wood,
         },
-        fixed: true,
+        layer: Layer::Fixed,
     };
     // A moving box whose front face lies in the desk's front face (x = 1.7): a depth tie
     // the kept image must settle as drawing everything does.
@@ -321,13 +341,13 @@ fn a_camera_that_stands_still_keeps_its_fixed_items_image_with_the_same_bits() {
                 shape: Shape::Box([0.2, 0.2, 0.2]),
                 world_from_item: translation(1.8, -0.3 + 0.15 * t, 0.05),
                 material: plain([0.1, 0.2, 0.9]),
-                fixed: false,
+                layer: Layer::Moving,
             },
             Item {
                 shape: Shape::Sphere(0.12),
                 world_from_item: translation(1.2 + 0.1 * t, 0.2, 0.1),
                 material: plain([0.9, 0.2, 0.1]),
-                fixed: false,
+                layer: Layer::Moving,
             },
         ]
     };
@@ -384,6 +404,94 @@ fn a_camera_that_stands_still_keeps_its_fixed_items_image_with_the_same_bits() {
 }
 
 #[test]
+fn a_still_camera_keeps_its_resting_items_image_while_they_rest_with_the_same_bits() {
+    // Over the fixed items' image, a still camera keeps the image of its fixed and resting
+    // items while the resting ones stay where they were (to the rounding grid), and draws
+    // only the moving ones over it. Every frame equals a fresh renderer's.
+    let floor = Item {
+        shape: Shape::Box([6.0, 6.0, 0.1]),
+        world_from_item: translation(1.5, 0.0, -0.3),
+        material: Material {
+            color: [1.0; 4],
+            pattern: Pattern::Checker,
+        },
+        layer: Layer::Fixed,
+    };
+    let desk = Item {
+        shape: Shape::Box([0.6, 1.2, 0.4]),
+        world_from_item: translation(2.0, 0.0, 0.0),
+        material: Material {
+            color: [0.7, 0.5, 0.3, 1.0],
+            pattern: Pattern::Wood,
+        },
+        layer: Layer::Fixed,
+    };
+    // A resting block whose front face lies in the desk's (x = 1.7), and a moving sphere
+    // whose surface crosses the block.
+    let block = |x: f32, y: f32| Item {
+        shape: Shape::Box([0.2, 0.2, 0.2]),
+        world_from_item: translation(x, y, 0.05),
+        material: plain([0.1, 0.2, 0.9]),
+        layer: Layer::Resting,
+    };
+    let sphere = |t: f32| Item {
+        shape: Shape::Sphere(0.12),
+        world_from_item: translation(1.65 + 0.01 * t, -0.3 + 0.1 * t, 0.1),
+        material: plain([0.9, 0.2, 0.1]),
+        layer: Layer::Moving,
+    };
+    let still = [CameraSpec::look_at(
+        Lens::new(48, 40, 60.0, 0.01, 8.0),
+        [0.0, 0.0, 0.6],
+        [2.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+    )];
+    // Per frame: the block's place and the desk's colour. Frame 3 moves the block; frame 5
+    // moves it by less than half the grid (the same image); frame 6 darkens the desk.
+    let dark = Material {
+        color: [0.4, 0.3, 0.2, 1.0],
+        pattern: Pattern::Wood,
+    };
+    let frames = [
+        (1.8, -0.2, false),
+        (1.8, -0.2, false),
+        (1.8, -0.2, false),
+        (1.8, 0.1, false),
+        (1.8, 0.1, false),
+        (1.8, 0.1 + 0.2 * playtable_render::RESTING_GRID, false),
+        (1.8, 0.1, true),
+    ];
+    let mut r = Renderer::new().expect("an adapter");
+    let mut draws = Vec::new();
+    for (frame, (x, y, darker)) in frames.into_iter().enumerate() {
+        let desk = if darker {
+            Item {
+                material: dark,
+                ..desk
+            }
+        } else {
+            desk
+        };
+        let items = [floor, desk, block(x, y), sphere(frame as f32)];
+        let got = r.render(&items, &still).unwrap();
+        draws.push(r.last_stats().draws);
+        let fresh = Renderer::new().unwrap().render(&items, &still).unwrap();
+        assert_eq!(got, fresh, "frame {frame}");
+    }
+    // Draw calls of the camera's own pass: everything (the floor, the desk, the block, the
+    // sphere: 4); over the kept fixed and resting items, the sphere alone; over the kept
+    // fixed items, the block and the sphere. Frame 0 draws everything; 1 builds both kept
+    // images; 2 reuses; 3 (the block moved) draws over the fixed items' image; 4 keeps the
+    // block's new place; 5 (moved within the grid) reuses; 6 (the desk changed) draws
+    // everything. GL never keeps.
+    if r.identity().backend == "gl" {
+        assert_eq!(draws, [4; 7]);
+    } else {
+        assert_eq!(draws, [4, 1, 1, 2, 1, 1, 4]);
+    }
+}
+
+#[test]
 fn items_out_of_view_are_not_drawn_and_items_half_in_view_are() {
     let cam = [CameraSpec::look_at(
         Lens::new(40, 30, 50.0, 0.05, 6.0),
@@ -397,13 +505,13 @@ fn items_out_of_view_are_not_drawn_and_items_half_in_view_are() {
         shape: Shape::Box([0.4, 2.0, 0.3]),
         world_from_item: translation(2.0, 1.7, 0.0),
         material: plain([0.0, 1.0, 0.0]),
-        fixed: false,
+        layer: Layer::Moving,
     };
     let through = Item {
         shape: Shape::Box([3.0, 0.1, 0.1]),
         world_from_item: translation(-0.4, 0.0, -0.1),
         material: plain([1.0, 0.0, 0.0]),
-        fixed: false,
+        layer: Layer::Moving,
     };
     let out_of_view = [
         translation(-3.0, 0.0, 0.0),
@@ -415,7 +523,7 @@ fn items_out_of_view_are_not_drawn_and_items_half_in_view_are() {
         shape: Shape::Sphere(0.3),
         world_from_item: t,
         material: plain([0.0, 0.0, 1.0]),
-        fixed: false,
+        layer: Layer::Moving,
     });
     let mut r = Renderer::new().expect("an adapter");
     let f = &r.render(&[edge, through], &cam).unwrap()[0];

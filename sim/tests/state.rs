@@ -386,3 +386,30 @@ fn size_and_distractor_variation_is_seeded_and_physical() {
         "sizes and distractors change the physics"
     );
 }
+
+#[test]
+fn visuals_say_which_move_the_robot_always_blocks_only_while_they_move() {
+    let mut w = world();
+    w.reset_from_obs(&EVAL_ROBOT_OBS, &FIRST_EVAL_SCENE_OBS)
+        .unwrap();
+    for _ in 0..30 {
+        w.step(&Action::CartesianRel([0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]));
+    }
+    let v = w.visuals();
+    let moving = v.iter().filter(|p| p.moving).count();
+    let fixed = v.iter().filter(|p| p.fixed).count();
+    assert!(v.iter().all(|p| !(p.fixed && p.moving)));
+    assert!(fixed > 0, "the floor, the desk's body, the robot's base");
+    // The arm moves; the blocks and the desk's parts lie still: only robot links move.
+    assert!(moving >= 8, "{moving} moving visuals");
+    let mut dropped = w.scene_obs();
+    dropped[8] += 0.05; // the first block 5 cm up
+    w.reset_from_obs(&EVAL_ROBOT_OBS, &dropped).unwrap();
+    w.step(&Action::hold());
+    w.step(&Action::hold());
+    let falling = w.visuals().iter().filter(|p| p.moving).count();
+    assert!(
+        falling > moving,
+        "a falling block moves: {falling} moving visuals, {moving} before"
+    );
+}

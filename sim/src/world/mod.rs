@@ -95,6 +95,12 @@ pub enum Finish {
     Checker,
 }
 
+/// The speed (m/s) under which a body of the desk's parts, a block or a distractor counts
+/// as resting for [`PlacedVisual::moving`]: a still camera keeps the image of resting bodies.
+pub const RESTING_SPEED: f32 = 0.005;
+/// The angular speed (rad/s) under which such a body counts as resting.
+pub const RESTING_SPIN: f32 = 0.05;
+
 /// A visual placed in the world, for a renderer.
 #[derive(Debug, Clone)]
 pub struct PlacedVisual {
@@ -108,6 +114,10 @@ pub struct PlacedVisual {
     pub finish: Finish,
     /// On a fixed body (the floor, the desk's body, the robot's base): it never moves.
     pub fixed: bool,
+    /// Moving now: on one of the robot's moving links (they move nearly every step), or on a
+    /// body of the desk's parts, a block or a distractor faster than [`RESTING_SPEED`] or
+    /// [`RESTING_SPIN`] (those lie still between the robot's touches).
+    pub moving: bool,
 }
 
 /// The simulated play table.

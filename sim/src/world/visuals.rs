@@ -48,15 +48,17 @@ impl World {
             rgba: [1.0; 4],
             finish: Finish::Checker,
             fixed: true,
+            moving: false,
         }];
         let all = self
             .robot_urdf
             .visuals
             .iter()
-            .map(|v| (v, false))
-            .chain(self.desk.urdf.visuals.iter().map(|v| (v, true)))
-            .chain(self.block_visuals.iter().map(|v| (v, false)));
-        for ((body, v), is_desk) in all {
+            .map(|v| (v, Owner::Robot))
+            .chain(self.desk.urdf.visuals.iter().map(|v| (v, Owner::Desk)))
+            .chain(self.block_visuals.iter().map(|v| (v, Owner::Block)));
+        for ((body, v), owner) in all {
+            let is_desk = owner == Owner::Desk;
             let mut rgba = v.rgba;
             let mut finish = Finish::Plain;
             if is_desk {
@@ -79,12 +81,16 @@ impl World {
                 };
                 rgba = [rgb[0], rgb[1], rgb[2], rgba[3]];
             }
+            let b = &self.phys.bodies[*body];
+            let fixed = b.is_fixed();
+            let fast = b.linvel().length() >= RESTING_SPEED || b.angvel().length() >= RESTING_SPIN;
             out.push(PlacedVisual {
                 geometry: v.geometry.clone(),
-                world_from_visual: *self.phys.bodies[*body].position() * v.body_from_visual,
+                world_from_visual: *b.position() * v.body_from_visual,
                 rgba,
                 finish,
-                fixed: self.phys.bodies[*body].is_fixed(),
+                fixed,
+                moving: !fixed && (owner == Owner::Robot || fast),
             });
         }
         out
@@ -106,4 +112,12 @@ impl World {
                     .map(|(n, _)| n.clone())
             })
     }
+}
+
+/// Whose visual: the robot's, the desk's, a block's or distractor's.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Owner {
+    Robot,
+    Desk,
+    Block,
 }
