@@ -1,23 +1,30 @@
 //! Kept backgrounds: a camera that has not moved keeps the image of the items that do not move
-//! (the floor, the desk's body, the robot's base) and draws only the moving ones over it.
+//! (the floor, the desk's body, the robot's base) and, over it, of the items that lie still
+//! (the desk's parts and the blocks between the robot's touches), and draws only what is left
+//! over the newest image that still applies: usually the robot alone.
 //!
-//! Why the images are exactly those of drawing everything: every camera draws its fixed items
-//! before its moving ones, so after the fixed items a pass holds the same colour, linear depth
-//! and z whether they were just drawn or copied in from the kept textures, and the moving
-//! items then meet the same depth buffer either way. Which path a camera takes depends on what
-//! it rendered before, so it must not (and, by this argument, does not) show in a single bit:
-//! `render/tests/render.rs` checks it.
+//! Why the images are exactly those of drawing everything: every camera draws its items layer
+//! by layer ([`crate::Layer`]: fixed, then resting, then moving), so after the first layers a
+//! pass holds the same colour, linear depth and z whether they were just drawn or copied in
+//! from the kept textures, and the later layers then meet the same depth buffer either way.
+//! Which path a camera takes depends on what it rendered before, so it must not (and, by this
+//! argument, does not) show in a single bit: `render/tests/render.rs` checks it. A resting
+//! item is drawn at its transform rounded to [`crate::RESTING_GRID`] (0.1 mm): a block lying
+//! on the desk moves in the last bits of its f32 pose on every physics step, and its rounded
+//! transform, which is all its image depends on, does not.
 //!
 //! A software rasterizer pays for every fragment, and the static camera's fixed items are most
 //! of its pixels: the floor and the desk under and behind everything (lavapipe, one core, side
-//! by side: a step with both cameras 3.3-3.5 -> 2.5-2.9 ms). A copy is a memcpy there; the
-//! alternative that works on GL too, a full-screen pass loading the three textures and writing
-//! z, was measured at 0.43 ms a step, as much as drawing the fixed items. GL's texture copies
-//! cannot read depth and its shaders cannot load a depth texture, so on GL nothing is kept.
+//! by side: a step with both cameras 3.3-3.5 -> 2.5-2.9 ms). Keeping the resting items too
+//! halves what is left of its rasterizing while they rest (README "Speed"). A copy is a memcpy
+//! there; the alternative that works on GL too, a full-screen pass loading the three textures
+//! and writing z, was measured at 0.43 ms a step, as much as drawing the fixed items. GL's
+//! texture copies cannot read depth and its shaders cannot load a depth texture, so on GL
+//! nothing is kept.
 
 use crate::gpu::{COLOR_FORMAT, LINEAR_DEPTH_FORMAT, Z_FORMAT};
 
-/// One camera slot's kept image of its fixed items, and what it was drawn from.
+/// One camera slot's kept image of its first layers, and what it was drawn from.
 pub(crate) struct Background {
     /// The bytes the image was drawn from ([`Kept::plan`]'s key).
     key: Vec<u8>,
@@ -74,11 +81,11 @@ impl Background {
 /// How one camera draws this frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Plan {
-    /// Everything in one pass: fixed items, then moving ones.
+    /// Nothing kept applies: the layers are drawn.
     Whole,
-    /// The fixed items into the kept background first, then [`Plan::Reuse`].
+    /// The layers into the kept background first, then [`Plan::Reuse`].
     Keep,
-    /// The kept background copied in, then the moving items.
+    /// The kept background copied in, then the later layers.
     Reuse,
 }
 
@@ -90,9 +97,9 @@ pub(crate) struct Kept {
 }
 
 impl Kept {
-    /// Decides how a frame drawn from `key` (every byte its fixed items' image depends on)
+    /// Decides how a frame drawn from `key` (every byte its kept layers' image depends on)
     /// is drawn: from the kept background when it was kept from the same key; a new one is
-    /// kept when the previous frame had this key too (the camera and its fixed items stood
+    /// kept when the previous frame had this key too (the camera and those layers stood
     /// still), so a camera that moves every frame never pays for keeping.
     pub(crate) fn plan(
         &mut self,

@@ -140,7 +140,7 @@ pub struct Renderer {
     queue: wgpu::Queue,
     /// Pipelines for [`Pattern::Plain`], [`Pattern::Wood`], [`Pattern::Checker`].
     pipelines: [wgpu::RenderPipeline; 3],
-    /// Whether a still camera keeps its fixed items' image (`background.rs`): on every
+    /// Whether a still camera keeps its first layers' image (`background.rs`): on every
     /// backend but GL, whose texture copies cannot read depth.
     keeps: bool,
     bind_layout: wgpu::BindGroupLayout,
@@ -552,7 +552,7 @@ impl Renderer {
             .flat_map(|(v, view)| view.cameras.iter().map(move |c| (v, *c)))
             .collect();
         // Each camera draws the items it may see (a software rasterizer shades the vertices of
-        // what is then clipped away), its fixed items first, then its moving items, each
+        // what is then clipped away), layer by layer (fixed, resting, moving), each
         // grouped by mesh in first-appearance order (so draw order is deterministic); all
         // cameras' draws in one instance buffer.
         let placed: Vec<Vec<Placed>> = views
