@@ -310,11 +310,8 @@ fn views_rendered_together_equal_each_alone() {
     assert!(stats.triangles > 0);
 }
 
-#[test]
-fn a_camera_that_stands_still_keeps_its_fixed_items_image_with_the_same_bits() {
-    // A still camera keeps the image of the fixed items from its second frame on and draws
-    // only the moving items over it; a moving camera never does. Which path a frame takes
-    // must not show: every frame equals a fresh renderer's (which draws everything).
+/// A checker floor and a wooden desk box, both fixed, in front of [`still_camera`].
+fn floor_and_desk() -> [Item; 2] {
     let floor = Item {
         shape: Shape::Box([6.0, 6.0, 0.1]),
         world_from_item: translation(1.5, 0.0, -0.3),
@@ -333,6 +330,25 @@ fn a_camera_that_stands_still_keeps_its_fixed_items_image_with_the_same_bits() {
         },
         layer: Layer::Fixed,
     };
+    [floor, desk]
+}
+
+/// A camera looking at the desk of [`floor_and_desk`] from above and in front.
+fn still_camera() -> CameraSpec {
+    CameraSpec::look_at(
+        Lens::new(48, 40, 60.0, 0.01, 8.0),
+        [0.0, 0.0, 0.6],
+        [2.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+    )
+}
+
+#[test]
+fn a_camera_that_stands_still_keeps_its_fixed_items_image_with_the_same_bits() {
+    // A still camera keeps the image of the fixed items from its second frame on and draws
+    // only the moving items over it; a moving camera never does. Which path a frame takes
+    // must not show: every frame equals a fresh renderer's (which draws everything).
+    let [floor, desk] = floor_and_desk();
     // A moving box whose front face lies in the desk's front face (x = 1.7): a depth tie
     // the kept image must settle as drawing everything does.
     let moving = |t: f32| {
@@ -351,12 +367,7 @@ fn a_camera_that_stands_still_keeps_its_fixed_items_image_with_the_same_bits() {
             },
         ]
     };
-    let still = CameraSpec::look_at(
-        Lens::new(48, 40, 60.0, 0.01, 8.0),
-        [0.0, 0.0, 0.6],
-        [2.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0],
-    );
+    let still = still_camera();
     let moved = |t: f32| {
         CameraSpec::look_at(
             Lens::new(24, 24, 70.0, 0.01, 8.0),
@@ -408,24 +419,7 @@ fn a_still_camera_keeps_its_resting_items_image_while_they_rest_with_the_same_bi
     // Over the fixed items' image, a still camera keeps the image of its fixed and resting
     // items while the resting ones stay where they were (to the rounding grid), and draws
     // only the moving ones over it. Every frame equals a fresh renderer's.
-    let floor = Item {
-        shape: Shape::Box([6.0, 6.0, 0.1]),
-        world_from_item: translation(1.5, 0.0, -0.3),
-        material: Material {
-            color: [1.0; 4],
-            pattern: Pattern::Checker,
-        },
-        layer: Layer::Fixed,
-    };
-    let desk = Item {
-        shape: Shape::Box([0.6, 1.2, 0.4]),
-        world_from_item: translation(2.0, 0.0, 0.0),
-        material: Material {
-            color: [0.7, 0.5, 0.3, 1.0],
-            pattern: Pattern::Wood,
-        },
-        layer: Layer::Fixed,
-    };
+    let [floor, desk] = floor_and_desk();
     // A resting block whose front face lies in the desk's (x = 1.7), and a moving sphere
     // whose surface crosses the block.
     let block = |x: f32, y: f32| Item {
@@ -440,12 +434,7 @@ fn a_still_camera_keeps_its_resting_items_image_while_they_rest_with_the_same_bi
         material: plain([0.9, 0.2, 0.1]),
         layer: Layer::Moving,
     };
-    let still = [CameraSpec::look_at(
-        Lens::new(48, 40, 60.0, 0.01, 8.0),
-        [0.0, 0.0, 0.6],
-        [2.0, 0.0, 0.0],
-        [0.0, 0.0, 1.0],
-    )];
+    let still = [still_camera()];
     // Per frame: the block's place and the desk's colour. Frame 3 moves the block; frame 5
     // moves it by less than half the grid (the same image); frame 6 darkens the desk.
     let dark = Material {
