@@ -31,24 +31,49 @@ struct VertexIn {
     @location(9) color: vec4<f32>,
 };
 
+// Lambert shading is computed per vertex: most surfaces are flat (boxes), where it is the
+// per-pixel value, and a software rasterizer pays per triangle and per pixel for every value
+// it interpolates (the plain pipeline now interpolates four: the lit colour and the depth).
 struct VertexOut {
     @builtin(position) clip: vec4<f32>,
-    @location(0) normal: vec3<f32>,
-    @location(1) world: vec3<f32>,
-    @location(2) color: vec4<f32>,
-    @location(3) view_depth: f32,
+    @location(0) lit: vec3<f32>,
+    @location(1) view_depth: f32,
+    @location(2) world: vec3<f32>,
 };
+
+struct PlainOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) lit: vec3<f32>,
+    @location(1) view_depth: f32,
+};
+
+// The item's colour under the light, at one vertex.
+fn lit_color(v: VertexIn) -> vec3<f32> {
+    let normal_m = mat3x3<f32>(v.n0.xyz, v.n1.xyz, v.n2.xyz);
+    let n = normalize(normal_m * v.normal);
+    let diffuse = max(dot(n, cam.light.xyz), 0.0);
+    return v.color.rgb * (cam.light.w + (1.0 - cam.light.w) * diffuse);
+}
 
 @vertex
 fn vs(v: VertexIn) -> VertexOut {
     let model = mat4x4<f32>(v.m0, v.m1, v.m2, v.m3);
-    let normal_m = mat3x3<f32>(v.n0.xyz, v.n1.xyz, v.n2.xyz);
     let world = model * vec4<f32>(v.position, 1.0);
     var out: VertexOut;
     out.clip = cam.view_proj * world;
-    out.normal = normal_m * v.normal;
+    out.lit = lit_color(v);
+    out.view_depth = -(cam.view * world).z;
     out.world = world.xyz;
-    out.color = v.color;
+    return out;
+}
+
+@vertex
+fn vs_plain(v: VertexIn) -> PlainOut {
+    let model = mat4x4<f32>(v.m0, v.m1, v.m2, v.m3);
+    let world = model * vec4<f32>(v.position, 1.0);
+    var out: PlainOut;
+    out.clip = cam.view_proj * world;
+    out.lit = lit_color(v);
     out.view_depth = -(cam.view * world).z;
     return out;
 }
@@ -83,16 +108,18 @@ fn pattern_shade(kind: u32, p: vec3<f32>) -> f32 {
 }
 
 @fragment
-fn fs(in: VertexOut, @builtin(front_facing) front: bool) -> FragmentOut {
-    var n = normalize(in.normal);
-    if !front {
-        n = -n;
-    }
-    let diffuse = max(dot(n, cam.light.xyz), 0.0);
-    let shade = cam.light.w + (1.0 - cam.light.w) * diffuse;
-    let base = in.color.rgb * pattern_shade(PATTERN, in.world);
+fn fs(in: VertexOut) -> FragmentOut {
     var out: FragmentOut;
-    out.color = vec4<f32>(clamp(base * shade, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+    let c = in.lit * pattern_shade(PATTERN, in.world);
+    out.color = vec4<f32>(clamp(c, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+    out.depth = bitcast<u32>(in.view_depth);
+    return out;
+}
+
+@fragment
+fn fs_plain(in: PlainOut) -> FragmentOut {
+    var out: FragmentOut;
+    out.color = vec4<f32>(clamp(in.lit, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
     out.depth = bitcast<u32>(in.view_depth);
     return out;
 }
