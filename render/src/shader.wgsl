@@ -1,5 +1,6 @@
-// playtable's one shader (one pipeline per surface pattern): Lambert shading with one
-// directional light plus ambient, an optional procedural pattern (wood grain, floor checker),
+// playtable's one shader (one pipeline per surface pattern; plain surfaces use `vs_plain` and
+// `fs_plain`): Lambert shading per vertex with one directional light plus ambient, an
+// optional procedural pattern per pixel (wood grain, floor checker),
 // and linear view depth written as f32 bits to an R32Uint target so depth reads back on every
 // backend (GL cannot copy depth textures).
 
