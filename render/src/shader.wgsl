@@ -56,8 +56,8 @@ fn lit_color(v: VertexIn) -> vec3<f32> {
     return v.color.rgb * (cam.light.w + (1.0 - cam.light.w) * diffuse);
 }
 
-@vertex
-fn vs(v: VertexIn) -> VertexOut {
+// One vertex, placed and lit, with its world position for the patterns.
+fn vertex(v: VertexIn) -> VertexOut {
     let model = mat4x4<f32>(v.m0, v.m1, v.m2, v.m3);
     let world = model * vec4<f32>(v.position, 1.0);
     var out: VertexOut;
@@ -69,14 +69,15 @@ fn vs(v: VertexIn) -> VertexOut {
 }
 
 @vertex
+fn vs(v: VertexIn) -> VertexOut {
+    return vertex(v);
+}
+
+// `vs` without the world position (the compiler drops its computation).
+@vertex
 fn vs_plain(v: VertexIn) -> PlainOut {
-    let model = mat4x4<f32>(v.m0, v.m1, v.m2, v.m3);
-    let world = model * vec4<f32>(v.position, 1.0);
-    var out: PlainOut;
-    out.clip = cam.view_proj * world;
-    out.lit = lit_color(v);
-    out.view_depth = -(cam.view * world).z;
-    return out;
+    let full = vertex(v);
+    return PlainOut(full.clip, full.lit, full.view_depth);
 }
 
 struct FragmentOut {
