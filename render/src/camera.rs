@@ -157,21 +157,19 @@ impl CameraSpec {
         }
     }
 
-    /// Whether any of a sphere (world centre and radius) may be inside the view frustum. False
-    /// only when all of it is outside one of the six planes, with a margin for rounding, so a
-    /// sphere it refuses holds nothing the camera would draw a fragment of.
-    pub(crate) fn may_see(&self, centre: Vec3, radius: f32) -> bool {
-        let c = self.view().transform_point3(centre);
-        let r = radius * 1.01 + 1e-3;
-        let depth = -c.z;
-        if depth + r < self.near || depth - r > self.far {
-            return false;
-        }
+    /// The view frustum's six planes, for culling.
+    pub(crate) fn frustum(&self) -> Frustum {
         let ty = (0.5 * self.fov_y_deg.to_radians()).tan();
         let tx = ty * self.width as f32 / self.height as f32;
-        // Distance outside a side plane through the eye: (|x| - depth * t) / sqrt(1 + t^2).
-        let outside = |v: f32, t: f32| (v.abs() - depth * t) / (1.0 + t * t).sqrt() > r;
-        !(outside(c.x, tx) || outside(c.y, ty))
+        Frustum {
+            view: self.view(),
+            near: self.near,
+            far: self.far,
+            tx,
+            ty,
+            norm_x: (1.0 + tx * tx).sqrt().recip(),
+            norm_y: (1.0 + ty * ty).sqrt().recip(),
+        }
     }
 
     /// The pixel (column, row; top-left origin, pixel centres at .5) a world point projects to,
@@ -187,6 +185,52 @@ impl CameraSpec {
             [k.cx + k.fx * c.x / depth, k.cy - k.fy * c.y / depth],
             depth,
         ))
+    }
+}
+
+/// A camera's view frustum (from [`CameraSpec::frustum`]).
+pub(crate) struct Frustum {
+    view: Mat4,
+    near: f32,
+    far: f32,
+    /// Tangents of the horizontal and vertical half angles.
+    tx: f32,
+    ty: f32,
+    /// `1 / sqrt(1 + t^2)`: turns `|x| - depth * t` into a distance from a side plane.
+    norm_x: f32,
+    norm_y: f32,
+}
+
+impl Frustum {
+    /// How far outside a plane a point must be for culling to trust it (metres): far above
+    /// f32 rounding of points a few metres from the eye.
+    const MARGIN: f32 = 1e-3;
+
+    /// Whether any of a solid inside the convex hull of `corners` (world points) may be
+    /// inside the frustum. False only when every corner is outside one of the six planes by
+    /// [`Frustum::MARGIN`], so a solid it refuses holds nothing the camera would draw a
+    /// fragment of. Testing a box's corners rather than a sphere around it refuses long
+    /// thin items (the arm's links) that only pass beside the view.
+    pub(crate) fn may_see(&self, corners: &[Vec3]) -> bool {
+        // Per plane, the least distance outside it over the corners; a plane every corner is
+        // outside of hides the solid.
+        let mut least = [f32::INFINITY; 6];
+        for p in corners {
+            let c = self.view.transform_point3(*p);
+            let depth = -c.z;
+            let outside = [
+                self.near - depth,
+                depth - self.far,
+                (c.x - depth * self.tx) * self.norm_x,
+                (-c.x - depth * self.tx) * self.norm_x,
+                (c.y - depth * self.ty) * self.norm_y,
+                (-c.y - depth * self.ty) * self.norm_y,
+            ];
+            for (l, o) in least.iter_mut().zip(outside) {
+                *l = l.min(o);
+            }
+        }
+        least.iter().all(|l| *l <= Self::MARGIN)
     }
 }
 
@@ -221,27 +265,48 @@ mod tests {
         );
     }
 
+    /// The eight corners of an axis-aligned box (world centre, half extents).
+    fn corners(centre: Vec3, half: Vec3) -> Vec<Vec3> {
+        (0..8)
+            .map(|i| {
+                let sign = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
+                centre + half * Vec3::new(sign(1), sign(2), sign(4))
+            })
+            .collect()
+    }
+
     #[test]
-    fn a_sphere_is_seen_unless_wholly_outside_one_plane() {
+    fn a_box_is_seen_unless_wholly_outside_one_plane() {
         let c = CameraSpec::look_at(
             Lens::new(40, 20, 60.0, 0.1, 5.0),
             [0.0; 3],
             [1.0, 0.0, 0.0],
             [0.0, 0.0, 1.0],
         );
+        let f = c.frustum();
+        let cube = |x: f32, y: f32, z: f32, h: f32| corners(Vec3::new(x, y, z), Vec3::splat(h));
         // In front; behind the eye; beyond the far plane; nearer than the near plane.
-        assert!(c.may_see(Vec3::new(2.0, 0.0, 0.0), 0.1));
-        assert!(!c.may_see(Vec3::new(-1.0, 0.0, 0.0), 0.5));
-        assert!(!c.may_see(Vec3::new(5.5, 0.0, 0.0), 0.4));
-        assert!(c.may_see(Vec3::new(5.5, 0.0, 0.0), 0.6));
-        assert!(!c.may_see(Vec3::new(0.02, 0.0, 0.0), 0.01));
-        // The vertical half angle is 30 degrees: at depth 2 the top plane is at z = 1.155; a
-        // sphere of radius 0.1 is outside it from z = 1.155 + 0.1 / cos(30) = 1.27 on.
-        assert!(c.may_see(Vec3::new(2.0, 0.0, 1.25), 0.1));
-        assert!(!c.may_see(Vec3::new(2.0, 0.0, 1.30), 0.1));
-        // The image is twice as wide, so the side planes are wider (tan = 1.155).
-        assert!(c.may_see(Vec3::new(2.0, -2.3, 0.0), 0.1));
-        assert!(!c.may_see(Vec3::new(2.0, -2.6, 0.0), 0.1));
+        assert!(f.may_see(&cube(2.0, 0.0, 0.0, 0.1)));
+        assert!(!f.may_see(&cube(-1.0, 0.0, 0.0, 0.5)));
+        assert!(!f.may_see(&cube(5.5, 0.0, 0.0, 0.4)));
+        assert!(f.may_see(&cube(5.5, 0.0, 0.0, 0.6)));
+        assert!(!f.may_see(&cube(0.02, 0.0, 0.0, 0.01)));
+        // The vertical half angle is 30 degrees. A cube of half size 0.1 at depth 2 keeps a
+        // corner inside the top plane while its lower far corners (depth 2.1, where the plane
+        // is at z = 1.212) are under it: up to a centre at z = 1.312.
+        assert!(f.may_see(&cube(2.0, 0.0, 1.30, 0.1)));
+        assert!(!f.may_see(&cube(2.0, 0.0, 1.32, 0.1)));
+        // The image is twice as wide, so the side planes are wider (tan = 1.155; at depth
+        // 2.1 the plane is at y = -2.425).
+        assert!(f.may_see(&cube(2.0, -2.5, 0.0, 0.1)));
+        assert!(!f.may_see(&cube(2.0, -2.55, 0.0, 0.1)));
+        // A long thin bar across the view just above it: the sphere around it reaches into
+        // the frustum, the bar does not.
+        let bar = corners(Vec3::new(2.0, 0.0, 1.3), Vec3::new(0.02, 1.0, 0.02));
+        assert!(!f.may_see(&bar));
+        let (lo, hi) = (bar[0], bar[7]);
+        let sphere_gap = (c.view().transform_point3(0.5 * (lo + hi)).y - 2.0 * f.ty) * f.norm_y;
+        assert!(sphere_gap < 0.5 * (hi - lo).length(), "{sphere_gap}");
     }
 
     #[test]

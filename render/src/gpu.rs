@@ -65,18 +65,17 @@ struct GpuMesh {
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
     count: u32,
-    /// A sphere (centre, radius) around every vertex, for culling.
-    bound: (glam::Vec3, f32),
+    /// The box (least and greatest corner) around every vertex, for culling.
+    bound: (glam::Vec3, glam::Vec3),
 }
 
-/// An item as an instance of a unit mesh, with the world sphere around it.
+/// An item as an instance of a unit mesh, with the corners of its mesh's box in the world.
 struct Placed {
     mesh: MeshId,
     pattern: Pattern,
     layer: Layer,
     instance: Instance,
-    centre: glam::Vec3,
-    radius: f32,
+    corners: [glam::Vec3; 8],
 }
 
 struct Targets {
@@ -380,21 +379,16 @@ impl Renderer {
                 (lo.min(p), hi.max(p))
             },
         );
-        let centre = if mesh.vertices.is_empty() {
-            glam::Vec3::ZERO
+        let bound = if mesh.vertices.is_empty() {
+            (glam::Vec3::ZERO, glam::Vec3::ZERO)
         } else {
-            0.5 * (lo + hi)
+            (lo, hi)
         };
-        let radius = mesh
-            .vertices
-            .iter()
-            .map(|v| (glam::Vec3::from(v.position) - centre).length())
-            .fold(0.0, f32::max);
         self.meshes.push(GpuMesh {
             vertices,
             indices,
             count: mesh.indices.len() as u32,
-            bound: (centre, radius),
+            bound,
         });
         MeshId(self.meshes.len() - 1)
     }
@@ -562,9 +556,10 @@ impl Renderer {
         let mut flat: Vec<Instance> = Vec::new();
         let mut draws: Vec<ViewDraws> = Vec::with_capacity(slots.len());
         for (v, c) in &slots {
+            let frustum = c.frustum();
             let seen: Vec<&Placed> = placed[*v]
                 .iter()
-                .filter(|p| c.may_see(p.centre, p.radius))
+                .filter(|p| frustum.may_see(&p.corners))
                 .collect();
             let eye = glam::Vec3::from(c.eye);
             let mut list = ViewDraws::default();
@@ -741,7 +736,7 @@ impl Renderer {
         Ok(out)
     }
 
-    /// An item as an instance of a unit mesh, with the world sphere around it.
+    /// An item as an instance of a unit mesh, with its box's corners in the world.
     fn place(&mut self, item: &Item) -> Placed {
         let (mesh, instance) = if item.layer == Layer::Resting {
             let mut snapped = *item;
@@ -753,18 +748,22 @@ impl Renderer {
             self.instance(item)
         };
         let model = Mat4::from_cols_array(&instance.model);
-        let (centre, radius) = self.meshes[mesh.0].bound;
-        let scale = [model.x_axis, model.y_axis, model.z_axis]
-            .iter()
-            .map(|a| a.truncate().length())
-            .fold(0.0, f32::max);
+        let (lo, hi) = self.meshes[mesh.0].bound;
+        let corners = std::array::from_fn(|i| {
+            let pick = |bit: usize, lo: f32, hi: f32| if i & bit == 0 { lo } else { hi };
+            let local = glam::Vec3::new(
+                pick(1, lo.x, hi.x),
+                pick(2, lo.y, hi.y),
+                pick(4, lo.z, hi.z),
+            );
+            model.transform_point3(local)
+        });
         Placed {
             mesh,
             pattern: item.material.pattern,
             layer: item.layer,
             instance,
-            centre: model.transform_point3(centre),
-            radius: radius * scale,
+            corners,
         }
     }
 
@@ -1031,22 +1030,19 @@ fn background_key(
 /// A camera's mapped colour and depth rows (padded) as a frame.
 fn copy_out(t: &Targets, data: &[u8]) -> Frame {
     let (w, h, row) = (t.width as usize, t.height as usize, t.padded_row as usize);
-    // Written into sized buffers row by row (not pushed pixel by pixel), so the loops compile
-    // to tight loops: 0.12 -> 0.05 ms for both CALVIN cameras on one core.
-    let mut rgb = vec![0u8; w * h * 3];
-    let mut depth = vec![0f32; w * h];
-    for (y, (rgb_row, depth_row)) in rgb
-        .chunks_exact_mut(w * 3)
-        .zip(depth.chunks_exact_mut(w))
-        .enumerate()
-    {
-        let c = &data[y * row..y * row + w * 4];
-        for (to, px) in rgb_row.chunks_exact_mut(3).zip(c.chunks_exact(4)) {
-            to.copy_from_slice(&px[..3]);
-        }
+    // Appended row by row into buffers reserved once, so nothing is zeroed first.
+    let mut rgb = Vec::with_capacity(w * h * 3);
+    let mut depth = Vec::with_capacity(w * h);
+    for y in 0..h {
+        append_rgb(&data[y * row..y * row + w * 4], &mut rgb);
         let d = &data[(h + y) * row..(h + y) * row + w * 4];
-        for (to, px) in depth_row.iter_mut().zip(d.chunks_exact(4)) {
-            *to = f32::from_le_bytes([px[0], px[1], px[2], px[3]]);
+        match bytemuck::try_cast_slice::<u8, f32>(d) {
+            Ok(d) => depth.extend_from_slice(d),
+            // Mapped memory is aligned in practice; unaligned bytes still read right.
+            Err(_) => depth.extend(
+                d.chunks_exact(4)
+                    .map(|px| f32::from_ne_bytes([px[0], px[1], px[2], px[3]])),
+            ),
         }
     }
     Frame {
@@ -1054,5 +1050,42 @@ fn copy_out(t: &Targets, data: &[u8]) -> Frame {
         height: t.height,
         rgb,
         depth,
+    }
+}
+
+/// Appends the red, green and blue bytes of RGBA pixels to `rgb`. Four pixels at a time, as
+/// one 128-bit word packed with shifts: byte by byte, this loop was most of the copy out of
+/// both cameras' images (3 of its 4 instructions, `perf annotate`).
+fn append_rgb(rgba: &[u8], rgb: &mut Vec<u8>) {
+    const PIXEL: u128 = 0xff_ffff;
+    let mut quads = rgba.chunks_exact(16);
+    for q in &mut quads {
+        let v = u128::from_le_bytes(q.try_into().expect("chunks of 16 bytes"));
+        let packed = (v & PIXEL)
+            | ((v >> 32) & PIXEL) << 24
+            | ((v >> 64) & PIXEL) << 48
+            | ((v >> 96) & PIXEL) << 72;
+        rgb.extend_from_slice(&packed.to_le_bytes()[..12]);
+    }
+    for px in quads.remainder().chunks_exact(4) {
+        rgb.extend_from_slice(&px[..3]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::append_rgb;
+
+    #[test]
+    fn rgb_drops_every_fourth_byte_for_any_number_of_pixels() {
+        for n in 0..11 {
+            let rgba: Vec<u8> = (0..4 * n as u8).collect();
+            let mut rgb = vec![7];
+            append_rgb(&rgba, &mut rgb);
+            let expected: Vec<u8> = std::iter::once(7)
+                .chain(rgba.chunks(4).flat_map(|p| p[..3].to_vec()))
+                .collect();
+            assert_eq!(rgb, expected, "{n} pixels");
+        }
     }
 }

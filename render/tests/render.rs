@@ -502,7 +502,7 @@ fn items_out_of_view_are_not_drawn_and_items_half_in_view_are() {
         material: plain([1.0, 0.0, 0.0]),
         layer: Layer::Moving,
     };
-    let out_of_view = [
+    let mut out_of_view = [
         translation(-3.0, 0.0, 0.0),
         translation(8.0, 0.0, 0.0),
         translation(2.0, 5.0, 0.0),
@@ -511,6 +511,15 @@ fn items_out_of_view_are_not_drawn_and_items_half_in_view_are() {
     .map(|t| Item {
         shape: Shape::Sphere(0.3),
         world_from_item: t,
+        material: plain([0.0, 0.0, 1.0]),
+        layer: Layer::Moving,
+    })
+    .to_vec();
+    // A long thin bar across the view just above its top (at depth 2 the top plane is at
+    // z = 0.93): the sphere around it reaches deep into the view, the bar itself does not.
+    out_of_view.push(Item {
+        shape: Shape::Box([0.04, 3.0, 0.04]),
+        world_from_item: translation(2.0, 0.0, 1.05),
         material: plain([0.0, 0.0, 1.0]),
         layer: Layer::Moving,
     });
