@@ -206,31 +206,28 @@ impl Frustum {
     /// f32 rounding of points a few metres from the eye.
     const MARGIN: f32 = 1e-3;
 
-    /// Whether any of a solid inside the convex hull of `corners` (world points) may be
-    /// inside the frustum. False only when every corner is outside one of the six planes by
-    /// [`Frustum::MARGIN`], so a solid it refuses holds nothing the camera would draw a
-    /// fragment of. Testing a box's corners rather than a sphere around it refuses long
-    /// thin items (the arm's links) that only pass beside the view.
-    pub(crate) fn may_see(&self, corners: &[Vec3]) -> bool {
-        // Per plane, the least distance outside it over the corners; a plane every corner is
-        // outside of hides the solid.
-        let mut least = [f32::INFINITY; 6];
-        for p in corners {
-            let c = self.view.transform_point3(*p);
-            let depth = -c.z;
-            let outside = [
-                self.near - depth,
-                depth - self.far,
-                (c.x - depth * self.tx) * self.norm_x,
-                (-c.x - depth * self.tx) * self.norm_x,
-                (c.y - depth * self.ty) * self.norm_y,
-                (-c.y - depth * self.ty) * self.norm_y,
-            ];
-            for (l, o) in least.iter_mut().zip(outside) {
-                *l = l.min(o);
-            }
-        }
-        least.iter().all(|l| *l <= Self::MARGIN)
+    /// Whether any of a box (world centre, and the vectors from its centre to the middles
+    /// of three adjacent faces) may be inside the frustum. False only when all of it is
+    /// outside one of the six planes by [`Frustum::MARGIN`], so a box it refuses holds
+    /// nothing the camera would draw a fragment of. Testing a box rather than a sphere around
+    /// it refuses long thin items (the arm's links) that only pass beside the view.
+    pub(crate) fn may_see(&self, centre: Vec3, axes: &[Vec3; 3]) -> bool {
+        let c = self.view.transform_point3(centre);
+        let a = axes.map(|v| self.view.transform_vector3(v));
+        // A plane's distance outside, `n . p + d`, is least over the box at its centre less
+        // `sum |n . a|`. In view space depth is -z, and a side plane's distance is
+        // `(±x - depth t) / sqrt(1 + t^2)`.
+        let least = |n: Vec3, d: f32| n.dot(c) + d - a.iter().map(|v| n.dot(*v).abs()).sum::<f32>();
+        let (tx, ty) = (self.tx, self.ty);
+        let outside = [
+            least(Vec3::Z, self.near),
+            least(-Vec3::Z, -self.far),
+            least(Vec3::new(1.0, 0.0, tx), 0.0) * self.norm_x,
+            least(Vec3::new(-1.0, 0.0, tx), 0.0) * self.norm_x,
+            least(Vec3::new(0.0, 1.0, ty), 0.0) * self.norm_y,
+            least(Vec3::new(0.0, -1.0, ty), 0.0) * self.norm_y,
+        ];
+        outside.iter().all(|o| *o <= Self::MARGIN)
     }
 }
 
@@ -265,14 +262,9 @@ mod tests {
         );
     }
 
-    /// The eight corners of an axis-aligned box (world centre, half extents).
-    fn corners(centre: Vec3, half: Vec3) -> Vec<Vec3> {
-        (0..8)
-            .map(|i| {
-                let sign = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
-                centre + half * Vec3::new(sign(1), sign(2), sign(4))
-            })
-            .collect()
+    /// An axis-aligned box as [`Frustum::may_see`] takes it (world centre, half extents).
+    fn aligned(centre: Vec3, half: Vec3) -> (Vec3, [Vec3; 3]) {
+        (centre, [half * Vec3::X, half * Vec3::Y, half * Vec3::Z])
     }
 
     #[test]
@@ -284,29 +276,46 @@ mod tests {
             [0.0, 0.0, 1.0],
         );
         let f = c.frustum();
-        let cube = |x: f32, y: f32, z: f32, h: f32| corners(Vec3::new(x, y, z), Vec3::splat(h));
+        let sees = |(centre, axes): (Vec3, [Vec3; 3])| f.may_see(centre, &axes);
+        let cube = |x: f32, y: f32, z: f32, h: f32| aligned(Vec3::new(x, y, z), Vec3::splat(h));
         // In front; behind the eye; beyond the far plane; nearer than the near plane.
-        assert!(f.may_see(&cube(2.0, 0.0, 0.0, 0.1)));
-        assert!(!f.may_see(&cube(-1.0, 0.0, 0.0, 0.5)));
-        assert!(!f.may_see(&cube(5.5, 0.0, 0.0, 0.4)));
-        assert!(f.may_see(&cube(5.5, 0.0, 0.0, 0.6)));
-        assert!(!f.may_see(&cube(0.02, 0.0, 0.0, 0.01)));
+        assert!(sees(cube(2.0, 0.0, 0.0, 0.1)));
+        assert!(!sees(cube(-1.0, 0.0, 0.0, 0.5)));
+        assert!(!sees(cube(5.5, 0.0, 0.0, 0.4)));
+        assert!(sees(cube(5.5, 0.0, 0.0, 0.6)));
+        assert!(!sees(cube(0.02, 0.0, 0.0, 0.01)));
         // The vertical half angle is 30 degrees. A cube of half size 0.1 at depth 2 keeps a
         // corner inside the top plane while its lower far corners (depth 2.1, where the plane
         // is at z = 1.212) are under it: up to a centre at z = 1.312.
-        assert!(f.may_see(&cube(2.0, 0.0, 1.30, 0.1)));
-        assert!(!f.may_see(&cube(2.0, 0.0, 1.32, 0.1)));
+        assert!(sees(cube(2.0, 0.0, 1.30, 0.1)));
+        assert!(!sees(cube(2.0, 0.0, 1.32, 0.1)));
         // The image is twice as wide, so the side planes are wider (tan = 1.155; at depth
         // 2.1 the plane is at y = -2.425).
-        assert!(f.may_see(&cube(2.0, -2.5, 0.0, 0.1)));
-        assert!(!f.may_see(&cube(2.0, -2.55, 0.0, 0.1)));
+        assert!(sees(cube(2.0, -2.5, 0.0, 0.1)));
+        assert!(!sees(cube(2.0, -2.55, 0.0, 0.1)));
         // A long thin bar across the view just above it: the sphere around it reaches into
         // the frustum, the bar does not.
-        let bar = corners(Vec3::new(2.0, 0.0, 1.3), Vec3::new(0.02, 1.0, 0.02));
-        assert!(!f.may_see(&bar));
-        let (lo, hi) = (bar[0], bar[7]);
-        let sphere_gap = (c.view().transform_point3(0.5 * (lo + hi)).y - 2.0 * f.ty) * f.norm_y;
-        assert!(sphere_gap < 0.5 * (hi - lo).length(), "{sphere_gap}");
+        let bar = aligned(Vec3::new(2.0, 0.0, 1.3), Vec3::new(0.02, 1.0, 0.02));
+        assert!(!sees(bar));
+        let sphere_gap = (c.view().transform_point3(bar.0).y - 2.0 * f.ty) * f.norm_y;
+        assert!(
+            sphere_gap < Vec3::new(0.02, 1.0, 0.02).length(),
+            "{sphere_gap}"
+        );
+        // The same bar turned a quarter turn about the view axis (x) stands across the middle
+        // of the view; turned an eighth, it leans into the view from above.
+        let standing = aligned(Vec3::new(2.0, 0.0, 1.3), Vec3::new(0.02, 0.02, 1.0));
+        let s = std::f32::consts::FRAC_1_SQRT_2;
+        let leaning = (
+            Vec3::new(2.0, 0.0, 1.3),
+            [
+                Vec3::new(0.02, 0.0, 0.0),
+                Vec3::new(0.0, s, s),
+                Vec3::new(0.0, -0.02 * s, 0.02 * s),
+            ],
+        );
+        assert!(sees(leaning));
+        assert!(sees(standing));
     }
 
     #[test]

@@ -69,13 +69,15 @@ struct GpuMesh {
     bound: (glam::Vec3, glam::Vec3),
 }
 
-/// An item as an instance of a unit mesh, with the corners of its mesh's box in the world.
+/// An item as an instance of a unit mesh, with its mesh's box in the world (centre, and the
+/// vectors from it to the middles of three adjacent faces).
 struct Placed {
     mesh: MeshId,
     pattern: Pattern,
     layer: Layer,
     instance: Instance,
-    corners: [glam::Vec3; 8],
+    centre: glam::Vec3,
+    axes: [glam::Vec3; 3],
 }
 
 struct Targets {
@@ -559,7 +561,7 @@ impl Renderer {
             let frustum = c.frustum();
             let seen: Vec<&Placed> = placed[*v]
                 .iter()
-                .filter(|p| frustum.may_see(&p.corners))
+                .filter(|p| frustum.may_see(p.centre, &p.axes))
                 .collect();
             let eye = glam::Vec3::from(c.eye);
             let mut list = ViewDraws::default();
@@ -736,7 +738,7 @@ impl Renderer {
         Ok(out)
     }
 
-    /// An item as an instance of a unit mesh, with its box's corners in the world.
+    /// An item as an instance of a unit mesh, with its box in the world.
     fn place(&mut self, item: &Item) -> Placed {
         let (mesh, instance) = if item.layer == Layer::Resting {
             let mut snapped = *item;
@@ -749,21 +751,19 @@ impl Renderer {
         };
         let model = Mat4::from_cols_array(&instance.model);
         let (lo, hi) = self.meshes[mesh.0].bound;
-        let corners = std::array::from_fn(|i| {
-            let pick = |bit: usize, lo: f32, hi: f32| if i & bit == 0 { lo } else { hi };
-            let local = glam::Vec3::new(
-                pick(1, lo.x, hi.x),
-                pick(2, lo.y, hi.y),
-                pick(4, lo.z, hi.z),
-            );
-            model.transform_point3(local)
-        });
+        let half = 0.5 * (hi - lo);
+        let axes = [
+            model.x_axis.truncate() * half.x,
+            model.y_axis.truncate() * half.y,
+            model.z_axis.truncate() * half.z,
+        ];
         Placed {
             mesh,
             pattern: item.material.pattern,
             layer: item.layer,
             instance,
-            corners,
+            centre: model.transform_point3(0.5 * (lo + hi)),
+            axes,
         }
     }
 

@@ -171,6 +171,12 @@ fn bench_render(
         .collect::<Result<Vec<World>>>()?;
     let [mut stepping, mut views, mut prepare, mut encode, mut submit, mut wait, mut copy, mut record, mut total] =
         std::array::from_fn(|_| Stage::default());
+    // One untimed frame of the start states first: the renderer's one-time costs (shader
+    // variants compiled on first use, targets and buffers allocated, the still cameras'
+    // kept images made) are not a step's; an evaluation pays them once per process.
+    let warm = Instant::now();
+    render_worlds(renderer, &worlds.iter().collect::<Vec<&World>>())?;
+    let warm = warm.elapsed();
     let mut pixels = 0u64;
     let mut drawn = (0, 0, 0);
     for i in 0..steps {
@@ -214,7 +220,8 @@ fn bench_render(
         }
     }
     outln!(
-        "K = {k} world(s) per submission, {steps} lockstep steps; per submission {pixels} pixels, {} triangles in {} draw calls, {} camera(s) over their kept background",
+        "K = {k} world(s) per submission, {steps} lockstep steps after one untimed frame of the start states ({:.1} ms); per submission {pixels} pixels, {} triangles in {} draw calls, {} camera(s) over their kept background",
+        warm.as_secs_f64() * 1e3,
         drawn.0,
         drawn.1,
         drawn.2
