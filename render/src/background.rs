@@ -22,12 +22,21 @@
 //! texture copies cannot read depth and its shaders cannot load a depth texture, so on GL
 //! nothing is kept.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use crate::gpu::{COLOR_FORMAT, LINEAR_DEPTH_FORMAT, Z_FORMAT};
+
+/// Source of [`Background::stamp`]s: unique over every background of every renderer.
+static STAMPS: AtomicU64 = AtomicU64::new(1);
 
 /// One camera slot's kept image of its first layers, and what it was drawn from.
 pub(crate) struct Background {
     /// The bytes the image was drawn from ([`Kept::plan`]'s key).
     key: Vec<u8>,
+    /// Which drawing of a kept image this is: a new one each time it is drawn, so a camera's
+    /// targets can tell whether they still hold this very image outside what was drawn over
+    /// it (`gpu.rs`, `Holds`).
+    pub(crate) stamp: u64,
     /// Colour, linear depth and z, as `Targets` holds them.
     textures: [wgpu::Texture; 3],
     pub(crate) color: wgpu::TextureView,
@@ -65,6 +74,7 @@ impl Background {
             .map(|t| t.create_view(&Default::default()));
         Background {
             key: Vec::new(),
+            stamp: 0,
             textures,
             color,
             depth,
@@ -118,6 +128,7 @@ impl Kept {
             .background
             .get_or_insert_with(|| Background::new(device, width, height));
         background.key = key;
+        background.stamp = STAMPS.fetch_add(1, Ordering::Relaxed);
         Plan::Keep
     }
 

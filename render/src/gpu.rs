@@ -93,13 +93,28 @@ struct Targets {
     /// This camera slot's kept backgrounds (see `background.rs`): of its fixed items, and of
     /// its fixed and resting items.
     kept: [Kept; 2],
+    /// Which kept image the colour and linear depth hold since the last frame, and where that
+    /// frame drew over it.
+    holds: Option<Holds>,
 }
 
-impl Targets {
-    /// Colour, linear depth and z, in the order of a kept background's.
-    fn textures(&self) -> [&wgpu::Texture; 3] {
-        [&self.color, &self.linear_depth, &self.z]
-    }
+/// The colour and linear depth of a camera's targets equal the kept background of `stamp`
+/// everywhere outside `dirty` (the pixels its last frame drew over it; `None`: none), so
+/// putting that background back is copying `dirty` alone. z is always copied whole: wgpu
+/// copies depth textures only whole.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Holds {
+    stamp: u64,
+    dirty: Option<Rect>,
+}
+
+/// Pixels `x0..x1` by `y0..y1`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Rect {
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
 }
 
 /// A camera's draw calls by [`Layer`]: its fixed items', its resting items', its moving
@@ -466,6 +481,7 @@ impl Renderer {
             z,
             padded_row: align(width * 4, wgpu::COPY_BYTES_PER_ROW_ALIGNMENT),
             kept: Default::default(),
+            holds: None,
         };
         if slot < self.targets.len() {
             self.targets[slot] = targets;
@@ -557,6 +573,7 @@ impl Renderer {
             .collect();
         let mut flat: Vec<Instance> = Vec::new();
         let mut draws: Vec<ViewDraws> = Vec::with_capacity(slots.len());
+        let mut seen_by_slot: Vec<Vec<&Placed>> = Vec::with_capacity(slots.len());
         for (v, c) in &slots {
             let frustum = c.frustum();
             let seen: Vec<&Placed> = placed[*v]
@@ -570,6 +587,7 @@ impl Renderer {
                 *into = batch(items, eye, &mut flat);
             }
             draws.push(list);
+            seen_by_slot.push(seen);
         }
         let needed = flat.len().max(1);
         if self.instances.as_ref().is_none_or(|(_, cap)| *cap < needed) {
@@ -597,6 +615,7 @@ impl Renderer {
         }
         self.uniform_slot(slots.len().saturating_sub(1));
         let mut plans = Vec::with_capacity(slots.len());
+        let mut view_projs = Vec::with_capacity(slots.len());
         for (slot, (v, c)) in slots.iter().enumerate() {
             let l = views[*v].lighting;
             let toward = glam::Vec3::from(l.toward_light).normalize_or_zero();
@@ -609,6 +628,7 @@ impl Renderer {
             };
             self.queue
                 .write_buffer(&self.uniforms[slot].0, 0, bytemuck::bytes_of(&u));
+            view_projs.push(Mat4::from_cols_array(&u.view_proj));
             let t = &mut self.targets[slot];
             let size = (t.width, t.height);
             let [fixed, resting, _] = &draws[slot].layers;
@@ -636,6 +656,7 @@ impl Renderer {
         // Per camera, the first layer its last pass draws (the ones before it come from a kept
         // background).
         let mut firsts = Vec::with_capacity(slots.len());
+        let mut holds = Vec::with_capacity(slots.len());
         for (slot, (_, c)) in slots.iter().enumerate() {
             let t = &self.targets[slot];
             let uniform = &self.uniforms[slot].1;
@@ -647,9 +668,23 @@ impl Renderer {
                 keep_z: false,
                 load: false,
             };
-            let first =
+            let (first, stamp) =
                 self.encode_backgrounds(&mut encoder, t, plans[slot], &d.layers, uniform, c.far);
             firsts.push(first);
+            // Where this frame draws over the background it copied in.
+            holds.push(stamp.map(|stamp| {
+                Holds {
+                    stamp,
+                    dirty: screen_rect(
+                        seen_by_slot[slot]
+                            .iter()
+                            .copied()
+                            .filter(|p| LAYERS[first..].contains(&p.layer)),
+                        view_projs[slot],
+                        (t.width, t.height),
+                    ),
+                }
+            }));
             let target = Attachments {
                 load: first > 0,
                 ..target
@@ -679,6 +714,9 @@ impl Renderer {
                     },
                 );
             }
+        }
+        for (t, h) in self.targets.iter_mut().zip(holds) {
+            t.holds = h;
         }
         let command = encoder.finish();
         let encoded = Instant::now();
@@ -785,9 +823,10 @@ impl Renderer {
     }
 
     /// Records what a camera's kept backgrounds need this frame (`plan`: of its fixed items,
-    /// and of its fixed and resting items), and the copy of the newest one that applies into
-    /// its targets. Returns the first layer the camera's own pass still draws: 0 when nothing
-    /// was copied in (the pass clears), else the layer after the copied background.
+    /// and of its fixed and resting items), and putting the newest one that applies back into
+    /// its targets. Returns the first layer the camera's own pass still draws (0 when nothing
+    /// was put back and the pass clears, else the layer after that background) and the stamp
+    /// of the background put back.
     fn encode_backgrounds(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -796,12 +835,11 @@ impl Renderer {
         layers: &[Vec<Draw>; 3],
         uniform: &wgpu::BindGroup,
         far: f32,
-    ) -> usize {
+    ) -> (usize, Option<u64>) {
         let [fixed, resting, _] = layers;
         let [kept0, kept1] = [t.kept[0].background(), t.kept[1].background()];
         if let (Plan::Reuse, Some(b1)) = (plan[1], kept1) {
-            copy_textures(encoder, b1.textures(), t.textures());
-            return 2;
+            return (2, Some(restore(encoder, b1, t)));
         }
         let b0 = match (plan[0], kept0) {
             (Plan::Keep, Some(b0)) => {
@@ -821,8 +859,7 @@ impl Renderer {
                     far,
                     &[resting],
                 );
-                copy_textures(encoder, b1.textures(), t.textures());
-                2
+                (2, Some(restore(encoder, b1, t)))
             }
             ((Plan::Keep, Some(b1)), None) => {
                 self.encode_pass(
@@ -832,14 +869,10 @@ impl Renderer {
                     far,
                     &[fixed, resting],
                 );
-                copy_textures(encoder, b1.textures(), t.textures());
-                2
+                (2, Some(restore(encoder, b1, t)))
             }
-            (_, Some(b0)) => {
-                copy_textures(encoder, b0.textures(), t.textures());
-                1
-            }
-            (_, None) => 0,
+            (_, Some(b0)) => (1, Some(restore(encoder, b0, t))),
+            (_, None) => (0, None),
         }
     }
 
@@ -999,6 +1032,101 @@ fn copy_textures(
     for (from, to) in from.into_iter().zip(to) {
         encoder.copy_texture_to_texture(from.as_image_copy(), to.as_image_copy(), to.size());
     }
+}
+
+/// Puts kept background `b` back into a camera's targets: its colour and linear depth where
+/// the targets' last frame drew over it when they hold it (`Holds`), else whole; its z whole.
+/// Returns its stamp.
+fn restore(encoder: &mut wgpu::CommandEncoder, b: &Background, t: &Targets) -> u64 {
+    let [color, depth, z] = b.textures();
+    let pairs = [(color, &t.color), (depth, &t.linear_depth)];
+    match t.holds {
+        Some(Holds { stamp, dirty }) if stamp == b.stamp => {
+            if let Some(r) = dirty {
+                for (from, to) in pairs {
+                    let at = wgpu::Origin3d {
+                        x: r.x0,
+                        y: r.y0,
+                        z: 0,
+                    };
+                    encoder.copy_texture_to_texture(
+                        wgpu::TexelCopyTextureInfo {
+                            origin: at,
+                            ..from.as_image_copy()
+                        },
+                        wgpu::TexelCopyTextureInfo {
+                            origin: at,
+                            ..to.as_image_copy()
+                        },
+                        wgpu::Extent3d {
+                            width: r.x1 - r.x0,
+                            height: r.y1 - r.y0,
+                            depth_or_array_layers: 1,
+                        },
+                    );
+                }
+            }
+        }
+        _ => {
+            for (from, to) in pairs {
+                encoder.copy_texture_to_texture(
+                    from.as_image_copy(),
+                    to.as_image_copy(),
+                    to.size(),
+                );
+            }
+        }
+    }
+    encoder.copy_texture_to_texture(z.as_image_copy(), t.z.as_image_copy(), t.z.size());
+    b.stamp
+}
+
+/// The pixels (of an image of `size`) that drawing `items` with `view_proj` may touch: their
+/// boxes' corners projected, with a pixel's margin for rounding; the whole image when a corner
+/// lies behind the eye. `None` when there are no items.
+fn screen_rect<'p>(
+    items: impl Iterator<Item = &'p Placed>,
+    view_proj: Mat4,
+    (width, height): (u32, u32),
+) -> Option<Rect> {
+    let whole = Rect {
+        x0: 0,
+        y0: 0,
+        x1: width,
+        y1: height,
+    };
+    let (mut lo, mut hi) = (glam::Vec2::splat(f32::MAX), glam::Vec2::splat(f32::MIN));
+    let mut any = false;
+    for p in items {
+        any = true;
+        for i in 0..8 {
+            let sign = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
+            let corner = p.centre + sign(1) * p.axes[0] + sign(2) * p.axes[1] + sign(4) * p.axes[2];
+            let clip = view_proj * corner.extend(1.0);
+            if clip.w.is_nan() || clip.w <= 1e-6 {
+                return Some(whole);
+            }
+            let ndc = clip.truncate().truncate() / clip.w;
+            let px = glam::Vec2::new(
+                (ndc.x * 0.5 + 0.5) * width as f32,
+                (0.5 - ndc.y * 0.5) * height as f32,
+            );
+            lo = lo.min(px);
+            hi = hi.max(px);
+        }
+    }
+    if !any {
+        return None;
+    }
+    // Clamped in f32 first: a corner just in front of the eye projects far outside.
+    let clamp = |v: f32, to: u32| v.clamp(0.0, to as f32) as u32;
+    let r = Rect {
+        x0: clamp(lo.x.floor() - 1.0, width),
+        y0: clamp(lo.y.floor() - 1.0, height),
+        x1: clamp(hi.x.ceil() + 1.0, width),
+        y1: clamp(hi.y.ceil() + 1.0, height),
+    };
+    (r.x0 < r.x1 && r.y0 < r.y1).then_some(r)
 }
 
 /// The layers in drawing order.

@@ -541,3 +541,43 @@ fn items_out_of_view_are_not_drawn_and_items_half_in_view_are() {
     let stats = r.last_stats();
     assert_eq!((stats.draws, stats.triangles), (seen.draws, seen.triangles));
 }
+
+#[test]
+fn a_still_camera_puts_back_only_where_its_last_frame_drew_with_the_same_bits() {
+    // Over its kept image a still camera restores the pixels its last frame drew over and
+    // keeps the rest; any stale pixel shows against a fresh renderer's frame. The moving
+    // items jump, vanish, come back and reach behind the eye (the whole image then).
+    let [floor, desk] = floor_and_desk();
+    let sphere = |x: f32, y: f32| Item {
+        shape: Shape::Sphere(0.1),
+        world_from_item: translation(x, y, 0.3),
+        material: plain([0.9, 0.2, 0.1]),
+        layer: Layer::Moving,
+    };
+    // From beside the camera (x = 0) to the desk: a corner lies behind the eye.
+    let through = Item {
+        shape: Shape::Box([2.4, 0.05, 0.05]),
+        world_from_item: translation(0.9, 0.1, 0.5),
+        material: plain([0.2, 0.8, 0.2]),
+        layer: Layer::Moving,
+    };
+    let moving: [Vec<Item>; 8] = [
+        vec![sphere(1.8, -0.4)],
+        vec![sphere(1.8, -0.4)],
+        vec![sphere(1.6, 0.4)],
+        vec![],
+        vec![sphere(2.0, 0.0), sphere(1.5, -0.2)],
+        vec![through],
+        vec![sphere(1.8, -0.4)],
+        vec![sphere(1.8, -0.35)],
+    ];
+    let still = [still_camera()];
+    let mut r = Renderer::new().expect("an adapter");
+    for (frame, m) in moving.iter().enumerate() {
+        let mut items = vec![floor, desk];
+        items.extend(m.iter().copied());
+        let got = r.render(&items, &still).unwrap();
+        let fresh = Renderer::new().unwrap().render(&items, &still).unwrap();
+        assert_eq!(got, fresh, "frame {frame}");
+    }
+}
