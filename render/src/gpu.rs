@@ -96,6 +96,11 @@ struct Targets {
     /// Which kept image the colour and linear depth hold since the last frame, and where that
     /// frame drew over it.
     holds: Option<Holds>,
+    /// Where the last frame was read back to (offset in, and number of, the readback buffer):
+    /// while it is still there, a frame over the same kept image reads back only the pixels
+    /// that may differ from it (`holds`' rectangle and its own), as the buffer's memory
+    /// keeps the rest from one mapping to the next.
+    read_at: Option<(u64, u64)>,
 }
 
 /// The colour and linear depth of a camera's targets equal the kept background of `stamp`
@@ -170,6 +175,12 @@ pub struct Renderer {
     targets: Vec<Targets>,
     /// One mappable buffer all cameras' pixels are copied into.
     readback: Option<wgpu::Buffer>,
+    /// How many readback buffers were made: a slot's last frame is in the buffer only while
+    /// it is the same one (`Targets::read_at`).
+    readbacks_made: u64,
+    /// The camera slots' sizes in the last render call: with another layout, slots' regions
+    /// of the readback buffer move and overlap what others left there.
+    read_layout: Vec<(u32, u32)>,
     instances: Option<(wgpu::Buffer, usize)>,
     identity: AdapterIdentity,
     lighting: Lighting,
@@ -352,6 +363,8 @@ impl Renderer {
             unit_sphere: MeshId(0),
             targets: Vec::new(),
             readback: None,
+            readbacks_made: 0,
+            read_layout: Vec::new(),
             instances: None,
             identity,
             lighting: Lighting::default(),
@@ -482,6 +495,7 @@ impl Renderer {
             padded_row: align(width * 4, wgpu::COPY_BYTES_PER_ROW_ALIGNMENT),
             kept: Default::default(),
             holds: None,
+            read_at: None,
         };
         if slot < self.targets.len() {
             self.targets[slot] = targets;
@@ -493,6 +507,7 @@ impl Renderer {
     /// The shared readback buffer, grown to at least `size` bytes.
     fn readback_of(&mut self, size: u64) -> &wgpu::Buffer {
         if self.readback.as_ref().is_none_or(|b| b.size() < size) {
+            self.readbacks_made += 1;
             self.readback = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("readback"),
                 size: size.next_power_of_two(),
@@ -645,6 +660,13 @@ impl Renderer {
             }
             plans.push(plan);
         }
+        let layout: Vec<(u32, u32)> = slots.iter().map(|(_, c)| (c.width, c.height)).collect();
+        if layout != self.read_layout {
+            for t in &mut self.targets {
+                t.read_at = None;
+            }
+            self.read_layout = layout;
+        }
         self.readback_of(size.max(4));
         let readback = self.readback.as_ref().expect("allocated above");
 
@@ -657,6 +679,7 @@ impl Renderer {
         // background).
         let mut firsts = Vec::with_capacity(slots.len());
         let mut holds = Vec::with_capacity(slots.len());
+        let mut read_at = Vec::with_capacity(slots.len());
         for (slot, (_, c)) in slots.iter().enumerate() {
             let t = &self.targets[slot];
             let uniform = &self.uniforms[slot].1;
@@ -691,32 +714,58 @@ impl Renderer {
             };
             let rest: Vec<&[Draw]> = d.layers[first..].iter().map(Vec::as_slice).collect();
             self.encode_pass(&mut encoder, &target, uniform, c.far, &rest);
+            // What to read back: all of it, or over the same kept image with last frame's
+            // pixels still in the buffer, only where the two frames may differ.
+            let here = (offsets[slot], self.readbacks_made);
+            let region = match (t.holds, holds[slot]) {
+                (Some(last), Some(now)) if last.stamp == now.stamp && t.read_at == Some(here) => {
+                    union(last.dirty, now.dirty)
+                }
+                _ => Some(Rect {
+                    x0: 0,
+                    y0: 0,
+                    x1: t.width,
+                    y1: t.height,
+                }),
+            };
             for (k, tex) in [&t.color, &t.linear_depth].into_iter().enumerate() {
+                let Some(r) = region else { break };
+                let image = offsets[slot] + k as u64 * u64::from(t.padded_row * t.height);
                 encoder.copy_texture_to_buffer(
                     wgpu::TexelCopyTextureInfo {
                         texture: tex,
                         mip_level: 0,
-                        origin: wgpu::Origin3d::ZERO,
+                        origin: wgpu::Origin3d {
+                            x: r.x0,
+                            y: r.y0,
+                            z: 0,
+                        },
                         aspect: wgpu::TextureAspect::All,
                     },
                     wgpu::TexelCopyBufferInfo {
                         buffer: readback,
                         layout: wgpu::TexelCopyBufferLayout {
-                            offset: offsets[slot] + k as u64 * u64::from(t.padded_row * t.height),
+                            // The image's own row layout, so the rectangle lands where a
+                            // whole copy would put it.
+                            offset: image
+                                + u64::from(r.y0) * u64::from(t.padded_row)
+                                + u64::from(r.x0) * 4,
                             bytes_per_row: Some(t.padded_row),
-                            rows_per_image: Some(t.height),
+                            rows_per_image: Some(r.y1 - r.y0),
                         },
                     },
                     wgpu::Extent3d {
-                        width: t.width,
-                        height: t.height,
+                        width: r.x1 - r.x0,
+                        height: r.y1 - r.y0,
                         depth_or_array_layers: 1,
                     },
                 );
             }
+            read_at.push(here);
         }
-        for (t, h) in self.targets.iter_mut().zip(holds) {
+        for ((t, h), at) in self.targets.iter_mut().zip(holds).zip(read_at) {
             t.holds = h;
+            t.read_at = Some(at);
         }
         let command = encoder.finish();
         let encoded = Instant::now();
@@ -1079,6 +1128,19 @@ fn restore(encoder: &mut wgpu::CommandEncoder, b: &Background, t: &Targets) -> u
     }
     encoder.copy_texture_to_texture(z.as_image_copy(), t.z.as_image_copy(), t.z.size());
     b.stamp
+}
+
+/// The rectangle around two (`None`: empty).
+fn union(a: Option<Rect>, b: Option<Rect>) -> Option<Rect> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(Rect {
+            x0: a.x0.min(b.x0),
+            y0: a.y0.min(b.y0),
+            x1: a.x1.max(b.x1),
+            y1: a.y1.max(b.y1),
+        }),
+        (a, b) => a.or(b),
+    }
 }
 
 /// The pixels (of an image of `size`) that drawing `items` with `view_proj` may touch: their
