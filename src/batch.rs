@@ -6,8 +6,9 @@
 
 use std::collections::HashMap;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::thread::ThreadId;
 
-use playtable_render::{CameraSpec, Item, Lighting, Renderer, View};
+use playtable_render::{CameraSpec, Item, Lighting, RenderStats, Renderer, View};
 use playtable_sim::World;
 
 use crate::env::{camera_specs, items, scene_lighting, CameraImage, EnvError};
@@ -26,10 +27,13 @@ struct State {
     /// Rendered images (or the batch's error) by ticket, until their thread takes them.
     ready: HashMap<u64, Result<Vec<CameraImage>, String>>,
     next_ticket: u64,
+    /// Each member thread's place in the submission, from its first request on.
+    seats: HashMap<ThreadId, usize>,
 }
 
 struct Request {
     ticket: u64,
+    seat: usize,
     names: Vec<String>,
     cameras: Vec<CameraSpec>,
     items: Vec<Item>,
@@ -60,6 +64,7 @@ impl RenderBatch {
                 pending: Vec::new(),
                 ready: HashMap::new(),
                 next_ticket: 0,
+                seats: HashMap::new(),
             }),
             rendered: Condvar::new(),
         }
@@ -89,6 +94,7 @@ impl RenderBatch {
         let (names, cameras) = specs.into_iter().unzip();
         let request = Request {
             ticket: 0,
+            seat: 0,
             names,
             cameras,
             items: items(world),
@@ -97,7 +103,16 @@ impl RenderBatch {
         let mut s = self.lock();
         let ticket = s.next_ticket;
         s.next_ticket += 1;
-        s.pending.push(Request { ticket, ..request });
+        let next_seat = s.seats.len();
+        let seat = *s
+            .seats
+            .entry(std::thread::current().id())
+            .or_insert(next_seat);
+        s.pending.push(Request {
+            ticket,
+            seat,
+            ..request
+        });
         self.render_if_complete(&mut s);
         loop {
             if let Some(result) = s.ready.remove(&ticket) {
@@ -108,6 +123,11 @@ impl RenderBatch {
                 Err(poisoned) => poisoned.into_inner(),
             };
         }
+    }
+
+    /// What the renderer drew in the batch's last submission.
+    pub fn last_stats(&self) -> RenderStats {
+        self.lock().renderer.last_stats()
     }
 
     fn lock(&self) -> MutexGuard<'_, State> {
@@ -124,7 +144,12 @@ impl RenderBatch {
         if s.pending.is_empty() || s.pending.len() < s.members {
             return;
         }
-        let pending = std::mem::take(&mut s.pending);
+        let mut pending = std::mem::take(&mut s.pending);
+        // In the order of the members' seats, not of their requests' arrival: the renderer
+        // keeps still cameras' images per place in the submission, so a world must keep its
+        // place from step to step (in arrival order, eval --worlds 4 ran at 450 steps/s
+        // against 705 for --worlds 1, its static cameras drawing everything every step).
+        pending.sort_by_key(|r| r.seat);
         let views: Vec<View<'_>> = pending
             .iter()
             .map(|r| View {
@@ -158,5 +183,61 @@ impl RenderBatch {
             }
         }
         self.rendered.notify_all();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Barrier;
+
+    use playtable_sim::Scene;
+
+    use super::*;
+
+    #[test]
+    fn members_keep_their_place_so_still_cameras_keep_their_images() {
+        // Two worlds that differ (their blocks lie apart) and do not move, rendered together
+        // with each thread asking first in turn: every submission draws exactly what the two
+        // would draw rendered alone, each with its own renderer (from the second frame on,
+        // over their kept images of the desk and the blocks). In the order the requests came
+        // in, the worlds would trade places every frame and their static cameras would draw
+        // the blocks again.
+        let scene = Scene::load("D").unwrap();
+        let batch = Arc::new(RenderBatch::new(Renderer::new().expect("an adapter")));
+        let members: Vec<Membership> = (0..2).map(|_| batch.join()).collect();
+        let after_each = Barrier::new(2);
+        let draws: Vec<Vec<(u64, u64)>> = std::thread::scope(|s| {
+            let threads: Vec<_> = members
+                .into_iter()
+                .enumerate()
+                .map(|(seed, member)| {
+                    let (batch, scene, after_each) = (&batch, &scene, &after_each);
+                    s.spawn(move || {
+                        let mut world = World::new(scene).unwrap();
+                        world.reset_random(seed as u64).unwrap();
+                        let mut alone = Renderer::new().unwrap();
+                        let mut draws = Vec::new();
+                        for step in 0..6 {
+                            if (step + seed) % 2 == 1 {
+                                std::thread::sleep(std::time::Duration::from_millis(20));
+                            }
+                            batch.images(&world).unwrap();
+                            let together = batch.last_stats().draws;
+                            crate::env::render_worlds(&mut alone, &[&world]).unwrap();
+                            draws.push((together, alone.last_stats().draws));
+                            after_each.wait();
+                        }
+                        drop(member);
+                        draws
+                    })
+                })
+                .collect();
+            threads.into_iter().map(|t| t.join().unwrap()).collect()
+        });
+        for step in 0..6 {
+            let (together, first) = draws[0][step];
+            let (_, second) = draws[1][step];
+            assert_eq!(together, first + second, "step {step}: {draws:?}");
+        }
     }
 }
