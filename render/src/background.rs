@@ -16,8 +16,11 @@
 //! A software rasterizer pays for every fragment, and the static camera's fixed items are most
 //! of its pixels: the floor and the desk under and behind everything (lavapipe, one core, side
 //! by side: a step with both cameras 3.3-3.5 -> 2.5-2.9 ms). Keeping the resting items too
-//! halves what is left of its rasterizing while they rest (README "Speed"). A copy is a memcpy
-//! there; the alternative that works on GL too, a full-screen pass loading the three textures
+//! halves what is left of its rasterizing while they rest (README "Speed"). Putting a kept
+//! image back is copying, into the camera's targets, its colour and linear depth only where
+//! the last frame drew over it when the targets still hold it, and its z whole (wgpu copies
+//! depth textures only whole); the frame is read back only where this frame or the last one
+//! drew, the readback buffer keeping the rest (`gpu.rs`, `Holds`). A copy is a memcpy there; the alternative that works on GL too, a full-screen pass loading the three textures
 //! and writing z, was measured at 0.43 ms a step, as much as drawing the fixed items. GL's
 //! texture copies cannot read depth and its shaders cannot load a depth texture, so on GL
 //! nothing is kept.
