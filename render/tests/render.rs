@@ -8,6 +8,16 @@ fn translation(x: f32, y: f32, z: f32) -> [f32; 16] {
     ]
 }
 
+/// A plain item of the moving layer.
+fn moving_item(shape: Shape, world_from_item: [f32; 16], rgb: [f32; 3]) -> Item {
+    Item {
+        shape,
+        world_from_item,
+        material: plain(rgb),
+        layer: Layer::Moving,
+    }
+}
+
 fn plain(rgb: [f32; 3]) -> Material {
     Material {
         color: [rgb[0], rgb[1], rgb[2], 1.0],
@@ -166,12 +176,11 @@ fn coplanar_faces_show_fixed_then_resting_then_plain_surfaces_first_then_the_nea
         color: [0.0, 0.0, 1.0, 1.0],
         pattern: Pattern::Wood,
     };
-    let red = Item {
-        shape: Shape::Box([0.4, 0.4, 0.4]),
-        world_from_item: translation(2.0, 0.0, 0.0),
-        material: plain([1.0, 0.0, 0.0]),
-        layer: Layer::Moving,
-    };
+    let red = moving_item(
+        Shape::Box([0.4, 0.4, 0.4]),
+        translation(2.0, 0.0, 0.0),
+        [1.0, 0.0, 0.0],
+    );
     let blue = Item {
         material: wood,
         ..red
@@ -548,19 +557,14 @@ fn a_still_camera_puts_back_only_where_its_last_frame_drew_with_the_same_bits() 
     // keeps the rest; any stale pixel shows against a fresh renderer's frame. The moving
     // items jump, vanish, come back and reach behind the eye (the whole image then).
     let [floor, desk] = floor_and_desk();
-    let sphere = |x: f32, y: f32| Item {
-        shape: Shape::Sphere(0.1),
-        world_from_item: translation(x, y, 0.3),
-        material: plain([0.9, 0.2, 0.1]),
-        layer: Layer::Moving,
-    };
+    let sphere =
+        |x: f32, y: f32| moving_item(Shape::Sphere(0.1), translation(x, y, 0.3), [0.9, 0.2, 0.1]);
     // From beside the camera (x = 0) to the desk: a corner lies behind the eye.
-    let through = Item {
-        shape: Shape::Box([2.4, 0.05, 0.05]),
-        world_from_item: translation(0.9, 0.1, 0.5),
-        material: plain([0.2, 0.8, 0.2]),
-        layer: Layer::Moving,
-    };
+    let through = moving_item(
+        Shape::Box([2.4, 0.05, 0.05]),
+        translation(0.9, 0.1, 0.5),
+        [0.2, 0.8, 0.2],
+    );
     let moving: [Vec<Item>; 8] = [
         vec![sphere(1.8, -0.4)],
         vec![sphere(1.8, -0.4)],
