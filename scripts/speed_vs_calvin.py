@@ -1,0 +1,158 @@
+#!/usr/bin/env python3
+"""playtable against CALVIN on one machine within minutes: the speed ratio issue #17 asks for
+("100x CALVIN"), measured so that the machine's hour-to-hour speed cancels out.
+
+    python3 scripts/speed_vs_calvin.py --calvin-env target/calvin_env \\
+        --calvin-python target/calvin-venv/bin/python \\
+        [--rounds 2] [--calvin-steps 150] [--playtable-runs 3]
+        [--playtable target/release/playtable] [--json]
+
+Each round, on each core in turn: CALVIN's `env.step()` with both cameras
+(`scripts/calvin_speed.py`: scene D, static 200x200 and gripper 84x84 through pybullet's EGL
+plugin on llvmpipe), then `playtable bench --render` a few times, then CALVIN's step with
+cameras again (the mean of the two is compared) and without them, each pinned to that core
+and alone on the machine. Run at once on the two cores they slow each other down (playtable's
+step took ~20% longer beside CALVIN: shared cache), and the ratio would measure that instead. Both are
+per-core figures: Mesa renders in the calling thread for playtable (`LP_NUM_THREADS=0`, as its
+CLI sets it) and llvmpipe's threads share the one core CALVIN is pinned to.
+
+Prints, per round and core, CALVIN's mean ms per step and the mean of playtable's runs' means,
+for the step with both cameras and for the control step without them (playtable's: IK, four
+physics steps, observation vectors and a task check; CALVIN's: its IK, eight physics steps and
+its observation), and the ratios. `scripts/speed-vs-calvin.sh` makes CALVIN's Python and
+checkout (`scripts/calvin-setup.sh`), builds the CLI and runs this; this script needs the
+standard library only.
+"""
+
+import argparse
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+ROW = re.compile(r"^\|\s*\*{0,2}([^|*]+?)\*{0,2}\s*\|\s*([\d.]+)\s*\|\s*([\d.]+)\s*\|\s*([\d.]+)\s*\|")
+
+
+def bench_means(text):
+    """The `control step` and `step + both cameras` mean rows of one `bench --render` run."""
+    rows = {}
+    for line in text.splitlines():
+        m = ROW.match(line)
+        if m:
+            rows.setdefault(m.group(1).strip(), float(m.group(4)))
+    try:
+        return rows["control step"], rows["step + both cameras"]
+    except KeyError:
+        sys.exit(f"speed_vs_calvin: unexpected `playtable bench --render` output:\n{text[-2000:]}")
+
+
+def calvin_run(args, core, cameras):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(Path(args.calvin_env).resolve()) + os.pathsep + env.get("PYTHONPATH", "")
+    r = subprocess.run(
+        [
+            "taskset", "-c", str(core), args.calvin_python,
+            str(ROOT / "scripts" / "calvin_speed.py"), "--calvin-env", args.calvin_env,
+            "--cameras", cameras, "--steps", str(args.calvin_steps), "--json",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
+    if r.returncode != 0:
+        sys.exit(f"speed_vs_calvin: calvin_speed.py failed:\n{r.stderr[-3000:]}")
+    # pybullet's C side prints to the same stdout (EGL, GL strings): take the JSON line.
+    lines = [t for t in r.stdout.splitlines() if t.startswith('{"cameras"')]
+    if not lines:
+        sys.exit(f"speed_vs_calvin: no result from calvin_speed.py:\n{r.stdout[-2000:]}")
+    return json.loads(lines[-1])["mean_ms"]
+
+
+def playtable_runs(args, core):
+    runs = []
+    for _ in range(args.playtable_runs):
+        r = subprocess.run(
+            ["taskset", "-c", str(core), args.playtable, "bench", "--render", "--steps", "800"],
+            capture_output=True,
+            text=True,
+        )
+        if r.returncode != 0:
+            sys.exit(f"speed_vs_calvin: playtable bench failed:\n{r.stderr[-2000:]}")
+        runs.append(bench_means(r.stdout))
+    return runs
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--calvin-env", required=True, help="checkout of mees/calvin_env at 797142c")
+    ap.add_argument("--calvin-python", required=True, help="a Python with pybullet 3.2.7 and calvin_env's requirements")
+    ap.add_argument("--playtable", default=str(ROOT / "target" / "release" / "playtable"))
+    ap.add_argument("--rounds", type=int, default=2, help="rounds of both core orders")
+    ap.add_argument("--calvin-steps", type=int, default=150)
+    ap.add_argument("--playtable-runs", type=int, default=3, help="bench runs per round and core")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    if not Path(args.playtable).exists():
+        sys.exit(f"speed_vs_calvin: {args.playtable} not found (cargo build --release)")
+
+    results = []
+    for r in range(args.rounds):
+        for core in (1, 0):
+            # CALVIN, then playtable, then CALVIN again, each alone on the machine: within a
+            # minute or two, so the machine's speed is about the same for both (it drifts by
+            # ~10% from one minute to the next), and neither slows the other down (run at once
+            # on the two cores, playtable's step takes ~20% longer: shared cache).
+            before = calvin_run(args, core, "static_and_gripper")
+            runs = playtable_runs(args, core)
+            after = calvin_run(args, core, "static_and_gripper")
+            c_cam = (before + after) / 2
+            c_ctl = calvin_run(args, core, "no_cameras")
+            p_ctl = statistics.fmean(c for c, _ in runs)
+            p_cam = statistics.fmean(s for _, s in runs)
+            row = {
+                "round": r + 1,
+                "core": core,
+                "calvin_step_with_cameras_ms": c_cam,
+                "calvin_step_with_cameras_before_after_ms": [before, after],
+                "playtable_step_with_cameras_ms": p_cam,
+                "playtable_runs": len(runs),
+                "ratio_with_cameras": c_cam / p_cam,
+                "calvin_control_step_ms": c_ctl,
+                "playtable_control_step_ms": p_ctl,
+                "ratio_control": c_ctl / p_ctl,
+            }
+            results.append(row)
+            if not args.json:
+                print(
+                    f"round {row['round']}, core {core}: with both cameras CALVIN {c_cam:.1f} ms, "
+                    f"playtable {p_cam:.3f} ms (mean of {len(runs)} runs) = "
+                    f"{row['ratio_with_cameras']:.0f}x; control step CALVIN {c_ctl:.2f} ms, "
+                    f"playtable {p_ctl:.3f} ms = {row['ratio_control']:.1f}x",
+                    flush=True,
+                )
+    cam = [r["ratio_with_cameras"] for r in results]
+    ctl = [r["ratio_control"] for r in results]
+    summary = {
+        "rounds": results,
+        "ratio_with_cameras_min": min(cam),
+        "ratio_with_cameras_mean": statistics.fmean(cam),
+        "ratio_control_min": min(ctl),
+        "ratio_control_mean": statistics.fmean(ctl),
+    }
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        print(
+            f"step with both cameras: playtable is {summary['ratio_with_cameras_mean']:.0f}x CALVIN "
+            f"(lowest {summary['ratio_with_cameras_min']:.0f}x); control step "
+            f"{summary['ratio_control_mean']:.1f}x (lowest {summary['ratio_control_min']:.1f}x)"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
