@@ -61,6 +61,9 @@ def main():
     args = ap.parse_args()
     if args.steps < 1:
         sys.exit("calvin_speed: --steps must be at least 1")
+    wanted = os.path.join(args.calvin_env, "conf", "config_data_collection.yaml")
+    if not os.path.isfile(wanted):
+        sys.exit(f"calvin_speed: {wanted} not found: --calvin-env must be a mees/calvin_env checkout")
 
     import numpy as np
 

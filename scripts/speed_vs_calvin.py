@@ -96,6 +96,9 @@ def main():
     ap.add_argument("--playtable-runs", type=int, default=3, help="bench runs per round and core")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
+    for name in ("rounds", "calvin_steps", "playtable_runs"):
+        if getattr(args, name) < 1:
+            sys.exit(f"speed_vs_calvin: --{name.replace('_', '-')} must be at least 1")
     if not Path(args.playtable).exists():
         sys.exit(f"speed_vs_calvin: {args.playtable} not found (cargo build --release)")
 
