@@ -4,7 +4,7 @@
 
     python3 scripts/speed_vs_calvin.py --calvin-env target/calvin_env \\
         --calvin-python target/calvin-venv/bin/python \\
-        [--rounds 2] [--calvin-steps 150] [--playtable-runs 3]
+        [--rounds 2] [--calvin-steps 150] [--playtable-runs 3] [--worlds 1]
         [--playtable target/release/playtable] [--json]
 
 Each round, on each core in turn: CALVIN's `env.step()` with both cameras
@@ -15,6 +15,9 @@ and alone on the machine. Run at once on the two cores they slow each other down
 step took ~20% longer beside CALVIN: shared cache), and the ratio would measure that instead. Both are
 per-core figures: Mesa renders in the calling thread for playtable (`LP_NUM_THREADS=0`, as its
 CLI sets it) and llvmpipe's threads share the one core CALVIN is pinned to.
+
+With `--worlds K` playtable steps K worlds in lockstep and renders all their cameras in one
+submission (issue #17's "many worlds per worker"); its figure is then per world-step.
 
 Prints, per round and core, CALVIN's mean ms per step and the mean of playtable's runs' means,
 for the step with both cameras and for the control step without them (playtable's: IK, four
@@ -34,16 +37,19 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-ROW = re.compile(r"^\|\s*\*{0,2}([^|*]+?)\*{0,2}\s*\|\s*([\d.]+)\s*\|\s*([\d.]+)\s*\|\s*([\d.]+)\s*\|")
+ROW = re.compile(
+    r"^\|\s*\*{0,2}([^|*]+?)\*{0,2}\s*\|\s*([\d.]+)\s*\|\s*([\d.]+)\s*\|\s*([\d.]+)\s*\|\s*([\d.]+)\s*\|"
+)
 
 
 def bench_means(text):
-    """The `control step` and `step + both cameras` mean rows of one `bench --render` run."""
+    """The `control step` row's mean and the `step + both cameras` row's mean per world-step
+    of one `bench --render` run."""
     rows = {}
     for line in text.splitlines():
         m = ROW.match(line)
         if m:
-            rows.setdefault(m.group(1).strip(), float(m.group(4)))
+            rows.setdefault(m.group(1).strip(), float(m.group(5)))
     try:
         return rows["control step"], rows["step + both cameras"]
     except KeyError:
@@ -76,7 +82,10 @@ def playtable_runs(args, core):
     runs = []
     for _ in range(args.playtable_runs):
         r = subprocess.run(
-            ["taskset", "-c", str(core), args.playtable, "bench", "--render", "--steps", "800"],
+            [
+                "taskset", "-c", str(core), args.playtable, "bench", "--render", "--steps", "800",
+                "--worlds", str(args.worlds),
+            ],
             capture_output=True,
             text=True,
         )
@@ -94,9 +103,13 @@ def main():
     ap.add_argument("--rounds", type=int, default=2, help="rounds of both core orders")
     ap.add_argument("--calvin-steps", type=int, default=150)
     ap.add_argument("--playtable-runs", type=int, default=3, help="bench runs per round and core")
+    ap.add_argument(
+        "--worlds", type=int, default=1,
+        help="playtable worlds per submission (bench --worlds): its figure is per world-step",
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    for name in ("rounds", "calvin_steps", "playtable_runs"):
+    for name in ("rounds", "calvin_steps", "playtable_runs", "worlds"):
         if getattr(args, name) < 1:
             sys.exit(f"speed_vs_calvin: --{name.replace('_', '-')} must be at least 1")
     if not Path(args.playtable).exists():
@@ -119,6 +132,7 @@ def main():
             row = {
                 "round": r + 1,
                 "core": core,
+                "playtable_worlds": args.worlds,
                 "calvin_step_with_cameras_ms": c_cam,
                 "calvin_step_with_cameras_before_after_ms": [before, after],
                 "playtable_step_with_cameras_ms": p_cam,
