@@ -623,3 +623,69 @@ fn an_exported_cnn_runs_a_chain_with_both_cameras() {
         .flat_map(|c| c.chunk.iter())
         .all(|a| rel(a).iter().all(|v| v.is_finite() && v.abs() <= 1.0)));
 }
+
+/// tract picks kernels by the CPU's instruction sets, and wider ones add up in other orders:
+/// without the pin (`playtable::policy::kernels`) these fixtures gave other last bits on an
+/// AVX-512 machine (and the state baseline another CI score). Pinned, every x86-64 machine
+/// with AVX2 and FMA gives the bits below, recorded on an AVX-512 machine (AMD EPYC,
+/// 2026-12-24) and equal to what its AVX2 kernels give; `TRACT_CPU_ISA=+avx512f` there makes
+/// this test fail. Elsewhere (no AVX2 or FMA, another architecture, a `TRACT_CPU_ISA` of the
+/// user's) other bits are expected and the test checks nothing.
+#[test]
+fn onnx_actions_are_the_same_bits_on_every_x86_machine_with_avx2_and_fma() {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if !(std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma"))
+            || std::env::var_os("TRACT_CPU_ISA").is_some()
+        {
+            return;
+        }
+        let isa = playtable::policy::kernels::kernel_isa().unwrap();
+        assert!(!isa.contains("avx512"), "tract's kernels use {isa}");
+        let scene = Scene::load("D").unwrap();
+        let world = playtable::sim::World::new(&scene).unwrap();
+        let (robot, scene_obs, rgb) = fixture_inputs();
+        let depth = vec![0.0f32; 200 * 200];
+        let cams = [CameraObs {
+            name: "static",
+            width: 200,
+            height: 200,
+            rgb: &rgb,
+            depth: &depth,
+        }];
+        let instruction = &TaskTable::bundled().tasks[3].instruction;
+        let expected: [(&str, &[u32]); 2] = [
+            (
+                "mlp",
+                &[
+                    0x3dcb4b34, 0xbdb35cf5, 0xbadc4462, 0xbdc1f176, 0x3d840e21, 0xbe0fac82,
+                    0xbde5d569,
+                ],
+            ),
+            (
+                "cnn",
+                &[
+                    0x3e7bf68c, 0x3e7c9ac3, 0x3da8112c, 0x3e98220c, 0xbe548c1e, 0x3d8d2998,
+                    0x3d1b7032, 0x3c0c9a96, 0x3e91e0b4, 0x3d99d166, 0x3e19af7c, 0x3e0caec2,
+                    0x3e066050, 0xbe5a1603,
+                ],
+            ),
+        ];
+        for (name, want) in expected {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/fixtures/onnx")
+                .join(format!("{name}.onnx"));
+            let maker = PolicyMaker::named(&format!("onnx:{}", path.display())).unwrap();
+            let mut policy = maker.make(0);
+            let obs = Observation {
+                robot_obs: &robot,
+                scene_obs: &scene_obs,
+                cameras: &cams,
+                world: &world,
+            };
+            let chunk = policy.try_chunk(&obs, instruction).unwrap();
+            let got: Vec<u32> = chunk.iter().flat_map(rel).map(f32::to_bits).collect();
+            assert_eq!(got, want, "{name}: action bits (tract kernels {isa})");
+        }
+    }
+}

@@ -9,6 +9,8 @@ mod chunk;
 mod embeddings;
 mod expert;
 #[cfg(feature = "onnx")]
+pub mod kernels;
+#[cfg(feature = "onnx")]
 pub mod onnx;
 mod relative;
 pub mod remote;

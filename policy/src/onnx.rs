@@ -17,7 +17,8 @@
 //!
 //! The model is loaded, checked and optimized once per run ([`OnnxModel::load`]); each chain's
 //! policy shares the optimized plan. Inference is single-threaded and deterministic: the same
-//! model and inputs give bit-identical actions on every run.
+//! model and inputs give bit-identical actions on every run, and on every x86-64 machine with
+//! AVX2 and FMA ([`crate::kernels`]).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -124,6 +125,8 @@ impl OnnxModel {
             path: path.clone(),
             source,
         })?;
+        // Before tract first asks the CPU what it has: the same kernels on every machine.
+        crate::kernels::pin().map_err(&model_err)?;
         let onnx = tract_onnx::onnx();
         let proto = onnx
             .proto_model_for_read(&mut bytes.as_slice())
