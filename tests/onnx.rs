@@ -564,8 +564,9 @@ fn fixture(name: &str) -> PathBuf {
     }
 }
 
-#[test]
-fn models_exported_from_pytorch_match_torch_in_tract() {
+/// The executed actions (relative form, flattened) the model at `path` gives on the fixed
+/// inputs of scripts/make-onnx-fixtures.py (its task_index is 3).
+fn actions_on_fixture_inputs(path: &Path) -> Vec<f32> {
     let scene = Scene::load("D").unwrap();
     let world = playtable::sim::World::new(&scene).unwrap();
     let (robot, scene_obs, rgb) = fixture_inputs();
@@ -577,8 +578,21 @@ fn models_exported_from_pytorch_match_torch_in_tract() {
         rgb: &rgb,
         depth: &depth,
     }];
-    // The fixtures' task_index is 3.
     let instruction = &TaskTable::bundled().tasks[3].instruction;
+    let maker = PolicyMaker::named(&format!("onnx:{}", path.display())).unwrap();
+    let mut policy = maker.make(0);
+    let obs = Observation {
+        robot_obs: &robot,
+        scene_obs: &scene_obs,
+        cameras: &cams,
+        world: &world,
+    };
+    let chunk = policy.try_chunk(&obs, instruction).unwrap();
+    chunk.iter().flat_map(rel).collect()
+}
+
+#[test]
+fn models_exported_from_pytorch_match_torch_in_tract() {
     for name in ["mlp", "cnn"] {
         let expected = common::json(&fixture(&format!("{name}.expected.json")));
         let want: Vec<f64> = expected["action"]
@@ -587,20 +601,7 @@ fn models_exported_from_pytorch_match_torch_in_tract() {
             .iter()
             .map(|v| v.as_f64().unwrap())
             .collect();
-        let maker = PolicyMaker::named(&format!(
-            "onnx:{}",
-            fixture(&format!("{name}.onnx")).display()
-        ))
-        .unwrap();
-        let mut policy = maker.make(0);
-        let obs = Observation {
-            robot_obs: &robot,
-            scene_obs: &scene_obs,
-            cameras: &cams,
-            world: &world,
-        };
-        let chunk = policy.try_chunk(&obs, instruction).unwrap();
-        let got: Vec<f32> = chunk.iter().flat_map(rel).collect();
+        let got = actions_on_fixture_inputs(&fixture(&format!("{name}.onnx")));
         // The CNN's chunk is 4 actions; its metadata executes the first 2.
         let n = if name == "cnn" { 14 } else { 7 };
         assert_eq!(got.len(), n, "{name}");
@@ -642,18 +643,6 @@ fn onnx_actions_are_the_same_bits_on_every_x86_machine_with_avx2_and_fma() {
         }
         let isa = playtable::policy::kernels::kernel_isa().unwrap();
         assert!(!isa.contains("avx512"), "tract's kernels use {isa}");
-        let scene = Scene::load("D").unwrap();
-        let world = playtable::sim::World::new(&scene).unwrap();
-        let (robot, scene_obs, rgb) = fixture_inputs();
-        let depth = vec![0.0f32; 200 * 200];
-        let cams = [CameraObs {
-            name: "static",
-            width: 200,
-            height: 200,
-            rgb: &rgb,
-            depth: &depth,
-        }];
-        let instruction = &TaskTable::bundled().tasks[3].instruction;
         let expected: [(&str, &[u32]); 2] = [
             (
                 "mlp",
@@ -672,19 +661,14 @@ fn onnx_actions_are_the_same_bits_on_every_x86_machine_with_avx2_and_fma() {
             ),
         ];
         for (name, want) in expected {
+            // The committed models, whatever PLAYTABLE_ONNX_FIXTURES says: the bits are theirs.
             let path = Path::new(env!("CARGO_MANIFEST_DIR"))
                 .join("tests/fixtures/onnx")
                 .join(format!("{name}.onnx"));
-            let maker = PolicyMaker::named(&format!("onnx:{}", path.display())).unwrap();
-            let mut policy = maker.make(0);
-            let obs = Observation {
-                robot_obs: &robot,
-                scene_obs: &scene_obs,
-                cameras: &cams,
-                world: &world,
-            };
-            let chunk = policy.try_chunk(&obs, instruction).unwrap();
-            let got: Vec<u32> = chunk.iter().flat_map(rel).map(f32::to_bits).collect();
+            let got: Vec<u32> = actions_on_fixture_inputs(&path)
+                .into_iter()
+                .map(f32::to_bits)
+                .collect();
             assert_eq!(got, want, "{name}: action bits (tract kernels {isa})");
         }
     }
