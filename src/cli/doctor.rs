@@ -1,4 +1,5 @@
-//! `playtable doctor`: which adapter renders, and whether rendering works.
+//! `playtable doctor`: which kernels run ONNX policies, which adapter renders, and whether
+//! rendering works.
 
 use std::time::Instant;
 
@@ -26,6 +27,19 @@ fn doctor(spec: &str) -> Result<()> {
         Ok(b) => outln!("WGPU_BACKEND={b} (forced)"),
         Err(_) => outln!("WGPU_BACKEND not set: wgpu picks the best adapter"),
     }
+    // ONNX policies' kernels first: they need no GPU, and differ from machine to machine
+    // unless pinned (docs/policies.md).
+    let isa = playtable::policy::kernels::kernel_isa()
+        .map_err(anyhow::Error::msg)
+        .context("asking tract which kernels it runs ONNX policies with")?;
+    let why = if std::env::var_os("TRACT_CPU_ISA").is_some() {
+        "TRACT_CPU_ISA is set: ONNX policies may act differently from other machines"
+    } else if cfg!(target_arch = "x86_64") {
+        "pinned to AVX2 + FMA at most: ONNX policies act the same on every such x86-64 machine"
+    } else {
+        "not x86-64: ONNX policies may differ from x86-64 machines in the last bits"
+    };
+    outln!("onnx kernels: {isa} ({why})");
     let mut env = load_env(spec, true)?;
     let id = env
         .renderer()
