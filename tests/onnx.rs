@@ -519,11 +519,32 @@ fn onnx_evaluations_are_identical_across_runs_and_jobs() {
         ]));
         let r = common::json(&out.join("run.json"));
         assert!(r["policy_hash"].as_str().is_some_and(|h| h.len() == 16));
+        let kernels = r["policy_kernels"].as_str().unwrap_or_default();
+        assert_eq!(
+            kernels,
+            playtable::policy::kernels::kernel_isa().unwrap(),
+            "run.json names the kernels"
+        );
         std::fs::read_to_string(out.join("chains.jsonl")).unwrap()
     };
     let a = run("a", "1");
     assert_eq!(a, run("b", "1"));
     assert_eq!(a, run("c", "2"));
+    // A run made with other kernels (another machine's) is not resumed here.
+    let run_json = dir.path().join("b/run.json");
+    let mut r = common::json(&run_json);
+    r["policy_kernels"] = "x86_64,avx,avx2,fma,f16c,avx512f".into();
+    std::fs::write(&run_json, serde_json::to_string_pretty(&r).unwrap()).unwrap();
+    let o = playtable(&[
+        "eval",
+        "--policy",
+        &spec(&path),
+        "--chains",
+        "3",
+        "--out",
+        dir.path().join("b").to_str().unwrap(),
+    ]);
+    fails_with(&o, "policy kernels");
     // A changed model is a different run: resuming into its folder is refused.
     chunk_model(&path, None);
     let o = playtable(&[

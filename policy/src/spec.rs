@@ -219,6 +219,16 @@ impl PolicyMaker {
         }
     }
 
+    /// The instruction sets of the kernels tract runs an ONNX policy with
+    /// ([`crate::kernels::kernel_isa`]); `None` for other policies.
+    pub fn kernels(&self) -> Option<String> {
+        match &self.kind {
+            #[cfg(feature = "onnx")]
+            Kind::Onnx(_) => crate::kernels::kernel_isa().ok(),
+            _ => None,
+        }
+    }
+
     /// Whether the policy looks at camera images.
     pub fn needs_images(&self) -> bool {
         match &self.kind {

@@ -334,6 +334,7 @@ impl<'a> Evaluator<'a> {
             scene_hash: self.scene.content_hash()?,
             policy: self.policy_name.clone(),
             policy_hash: maker.as_ref().and_then(PolicyMaker::content_hash),
+            policy_kernels: maker.as_ref().and_then(PolicyMaker::kernels),
             seed,
             chains: list.len(),
             chain_list_hash: playtable_sim::hash::Fnv1a::default()

@@ -19,6 +19,11 @@ pub struct RunId {
     /// run refuses a changed model.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub policy_hash: Option<String>,
+    /// The instruction sets of the kernels tract runs an ONNX policy with
+    /// (`x86_64,avx,avx2,fma,f16c`, docs/policies.md): other kernels may give other last bits,
+    /// so a run is not resumed or merged across them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy_kernels: Option<String>,
     /// Run seed.
     pub seed: u64,
     /// Chains in the full list.
@@ -58,6 +63,14 @@ impl RunId {
             "policy hash",
             self.policy_hash.clone().unwrap_or_else(|| "none".into()),
             other.policy_hash.clone().unwrap_or_else(|| "none".into()),
+        );
+        differ(
+            "policy kernels",
+            self.policy_kernels.clone().unwrap_or_else(|| "none".into()),
+            other
+                .policy_kernels
+                .clone()
+                .unwrap_or_else(|| "none".into()),
         );
         differ("seed", self.seed.to_string(), other.seed.to_string());
         differ("chains", self.chains.to_string(), other.chains.to_string());

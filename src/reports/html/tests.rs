@@ -25,6 +25,7 @@ fn data(chains: Vec<ChainResult>, baseline: Option<Baseline>) -> PageData {
         scene_hash: "abc".into(),
         policy: "my <policy>".into(),
         policy_hash: None,
+        policy_kernels: None,
         seed: 3,
         chains: chains.len(),
         chain_list_hash: "def".into(),
