@@ -530,33 +530,27 @@ fn onnx_evaluations_are_identical_across_runs_and_jobs() {
     let a = run("a", "1");
     assert_eq!(a, run("b", "1"));
     assert_eq!(a, run("c", "2"));
+    // Running again into a finished folder, as a resume does.
+    let again = |name: &str| {
+        playtable(&[
+            "eval",
+            "--policy",
+            &spec(&path),
+            "--chains",
+            "3",
+            "--out",
+            dir.path().join(name).to_str().unwrap(),
+        ])
+    };
     // A run made with other kernels (another machine's) is not resumed here.
     let run_json = dir.path().join("b/run.json");
     let mut r = common::json(&run_json);
     r["policy_kernels"] = "x86_64,avx,avx2,fma,f16c,avx512f".into();
     std::fs::write(&run_json, serde_json::to_string_pretty(&r).unwrap()).unwrap();
-    let o = playtable(&[
-        "eval",
-        "--policy",
-        &spec(&path),
-        "--chains",
-        "3",
-        "--out",
-        dir.path().join("b").to_str().unwrap(),
-    ]);
-    fails_with(&o, "policy kernels");
+    fails_with(&again("b"), "policy kernels");
     // A changed model is a different run: resuming into its folder is refused.
     chunk_model(&path, None);
-    let o = playtable(&[
-        "eval",
-        "--policy",
-        &spec(&path),
-        "--chains",
-        "3",
-        "--out",
-        dir.path().join("a").to_str().unwrap(),
-    ]);
-    fails_with(&o, "policy hash");
+    fails_with(&again("a"), "policy hash");
 }
 
 /// The fixed inputs of scripts/make-onnx-fixtures.py.
