@@ -16,7 +16,7 @@
 //! A software rasterizer pays for every fragment, and the static camera's fixed items are most
 //! of its pixels: the floor and the desk under and behind everything (lavapipe, one core, side
 //! by side: a step with both cameras 3.3-3.5 -> 2.5-2.9 ms). Keeping the resting items too
-//! halves what is left of its rasterizing while they rest (README "Speed"). Putting a kept
+//! halves what is left of its rasterizing while they rest (docs/speed.md). Putting a kept
 //! image back is copying, into the camera's targets, its colour and linear depth only where
 //! the last frame drew over it when the targets still hold it, and its z whole (wgpu copies
 //! depth textures only whole); the frame is read back only where this frame or the last one

@@ -89,7 +89,7 @@ impl SceneSource {
 pub struct PhysicsConfig {
     /// Physics time step in seconds: 1/120 s, two of CALVIN's 1/240 s pybullet steps (the
     /// servo closes two updates' worth of a joint's error in it, `robot.control.servo_period`;
-    /// halving the steps halved physics' cost, README "Speed").
+    /// halving the steps halved physics' cost, docs/speed.md).
     pub timestep: f32,
     /// Physics steps per control step (4 of 1/120 s make CALVIN's 30 Hz).
     pub substeps: u32,
@@ -108,7 +108,7 @@ pub struct PhysicsConfig {
     /// the constraints solved again without a new mass matrix. rapier's default is 1; 8
     /// settle friction as CALVIN's does (a held block does not creep) and keep the button
     /// stream's closed fingers on CALVIN's at a fraction of the solver iterations' cost
-    /// (README "Speed").
+    /// (docs/speed.md).
     pub pgs_iterations: usize,
     /// Distance (m) under which two shapes count as touching in contact snapshots.
     pub contact_distance: f32,
