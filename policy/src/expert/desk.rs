@@ -10,6 +10,8 @@ use playtable_sim::{World, WorldBox};
 /// Half the Panda hand's length along its closing axis (its 20 cm across): the robot's, not
 /// the desk's.
 const HAND_HALF_LENGTH: f32 = 0.1;
+/// Half the Panda hand's width across its closing axis (its 5 cm): the robot's.
+const HAND_HALF_WIDTH: f32 = 0.025;
 /// How far the finger pads reach below the TCP (m): the robot's (pads to hand z 0.153, the TCP
 /// at 0.14), not the desk's.
 const FINGERTIPS_BELOW_TCP: f32 = 0.013;
@@ -41,6 +43,8 @@ pub struct DeskGeometry {
     pub deep_grip_y: f32,
     /// The cabinet side walls' inner faces (x, left then right).
     pub cabinet_x: [f32; 2],
+    /// The cabinet back wall's inner face (y).
+    pub cabinet_back_y: f32,
     /// Half the door plate's width around its handle (x).
     pub door_half_width: f32,
     /// From the drawer's inside frame to the inner face of its front wall (y).
@@ -58,6 +62,8 @@ pub struct DeskGeometry {
     pub gripper_open: f32,
     /// Half the hand's length along its closing axis.
     pub hand_half_length: f32,
+    /// Half the hand's width across its closing axis.
+    pub hand_half_width: f32,
     /// How far the finger pads reach below the TCP.
     pub fingertips_below_tcp: f32,
     /// The front edge (y) of the door plate's lowest part: a block on the desk top in front
@@ -198,6 +204,7 @@ impl DeskGeometry {
             roof_y: top.max[1],
             deep_grip_y: back - BACK_WALL_ROOM,
             cabinet_x,
+            cabinet_back_y: back,
             door_half_width: 0.5 * width(plate),
             drawer_inside_half_y: inside.y - front_wall.max[1],
             drawer_drop_y: top.min[1] - DROP_PAST_FRONT,
@@ -208,6 +215,7 @@ impl DeskGeometry {
             shelf_z: shelf_top - 0.02,
             gripper_open: world.scene.robot.control.gripper_open_width,
             hand_half_length: HAND_HALF_LENGTH,
+            hand_half_width: HAND_HALF_WIDTH,
             fingertips_below_tcp: FINGERTIPS_BELOW_TCP,
             door_plate_y: plate.min[1],
             top_z: top.max[2],

@@ -14,6 +14,8 @@ use super::{down, wrap_near};
 const UNCOVERED: f32 = 0.02;
 /// Below this width (m) the fingers hold nothing between them.
 const EMPTY_FINGERS: f32 = 0.01;
+/// Room (m) a turned hand keeps from the cabinet's back wall.
+const BACK_WALL_GAP: f32 = 0.005;
 impl Planner<'_> {
     /// A block the hand touches.
     pub fn held_block(&self) -> Option<usize> {
@@ -87,6 +89,22 @@ impl Planner<'_> {
         // LED stands (13 of 38 failed lifts from the cabinet in 1000 chains).
         let x_extent = 2.0 * (h[0] * yaw.cos().abs() + h[1] * yaw.sin().abs());
         if under_roof && x_extent < open - 0.012 {
+            // Unless the hand along x cannot straddle the block clear of a housing (its end
+            // met the incline and the fingers closed over the block's top: 17 of the 18
+            // failed `lift_pink_block_slider` in the 1000 chains, the big block turned ~18°
+            // beside the right housing). Turned across the block's side as it lies, the open
+            // fingers leave room to shift the hand clear, if its corners clear the back wall.
+            let turned = candidates
+                .iter()
+                .map(|a| wrap_near(*a, FRAC_PI_2, PI))
+                .min_by(|a, b| (a - FRAC_PI_2).abs().total_cmp(&(b - FRAC_PI_2).abs()))
+                .unwrap_or(FRAC_PI_2);
+            if !self.housing_fits(i, FRAC_PI_2)
+                && self.housing_fits(i, turned)
+                && self.clears_back_wall(i, turned)
+            {
+                return turned;
+            }
             return FRAC_PI_2;
         }
         // In the drawer the fingers open along x too, where its side walls leave room
@@ -108,27 +126,68 @@ impl Planner<'_> {
         wrap_near(best, if under_roof { FRAC_PI_2 } else { reference }, PI)
     }
 
-    /// How far (x) to move a hand lying along x over block `i` in the cabinet toward the
-    /// cabinet's middle, so that its ends clear the slanted housings beside the shelf (the
-    /// cabinet's side faces), at most as far as the open fingers still straddle the block
-    /// (closing then slides it under the hand). Upright over a block within its half-length of
-    /// a housing, the hand hit the incline (CALVIN's geometry: 0 of 17 such lifts worked).
+    /// How far (x) to move a hand lying along x (or nearly) over block `i` in the cabinet
+    /// toward the cabinet's middle, so that its ends clear the slanted housings beside the
+    /// shelf (the cabinet's side faces), at most as far as the open fingers still straddle the
+    /// block (closing then slides it under the hand). Upright over a block within its
+    /// half-length of a housing, the hand hit the incline (CALVIN's geometry: 0 of 17 such
+    /// lifts worked).
     fn housing_shift(&self, i: usize, yaw: f32) -> f32 {
-        let along_x = yaw.sin().abs() > 0.9;
-        if !along_x {
-            return 0.0;
+        let (wanted, room) = self.housing_need(i, yaw);
+        wanted.clamp(-room, room)
+    }
+
+    /// Whether a hand at `yaw` over block `i` can be shifted clear of the housings with its
+    /// open fingers still around the block.
+    fn housing_fits(&self, i: usize, yaw: f32) -> bool {
+        let (wanted, room) = self.housing_need(i, yaw);
+        wanted.abs() <= room
+    }
+
+    /// The shift (x) that would clear the housings for a hand at `yaw` over block `i`, and the
+    /// most the open fingers allow; nothing for a hand far from lying along x.
+    fn housing_need(&self, i: usize, yaw: f32) -> (f32, f32) {
+        let (s, c) = (yaw.sin().abs(), yaw.cos().abs());
+        if s <= 0.9 {
+            return (0.0, 0.0);
         }
         let x = self.world.block_pose(i).translation.x;
-        let half = self.desk.hand_half_length + 0.002;
-        let room = (self.desk.gripper_open / 2.0 - self.half_x(i) - 0.004).max(0.0);
+        // The hand's half extent along x, its corners turned by yaw - π/2.
+        let half = self.desk.hand_half_length * s + self.desk.hand_half_width * c + 0.002;
+        // A shift along x moves the open fingers along their closing axis by its sine.
+        let slack = self.desk.gripper_open / 2.0 - self.half_across(i, yaw) - 0.004;
+        let room = slack.max(0.0) / s;
         let [left, right] = self.desk.cabinet_x;
-        if x + half > right {
-            -(x + half - right).min(room)
+        let wanted = if x + half > right {
+            -(x + half - right)
         } else if x - half < left {
-            (left - (x - half)).min(room)
+            left - (x - half)
         } else {
             0.0
-        }
+        };
+        (wanted, room)
+    }
+
+    /// Whether a hand at `yaw` gripping block `i` keeps its corners off the cabinet's back
+    /// wall (a hand turned 22° to match a block deep in the cabinet reached over it, where the
+    /// LED stands).
+    fn clears_back_wall(&self, i: usize, yaw: f32) -> bool {
+        let y = self
+            .world
+            .block_pose(i)
+            .translation
+            .y
+            .min(self.desk.deep_grip_y);
+        let half_y = self.desk.hand_half_length * yaw.cos().abs()
+            + self.desk.hand_half_width * yaw.sin().abs();
+        y + half_y + BACK_WALL_GAP <= self.desk.cabinet_back_y
+    }
+
+    /// Half of block `i`'s extent along the closing axis of fingers at `yaw`.
+    fn half_across(&self, i: usize, yaw: f32) -> f32 {
+        let h = self.world.block_half_extents(i);
+        let d = yaw - euler_from_quat(self.world.block_pose(i).rotation)[2];
+        h[0] * d.sin().abs() + h[1] * d.cos().abs()
     }
 
     /// Push the door to the end that uncovers the compartment block `i` lies in, when it

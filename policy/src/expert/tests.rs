@@ -181,6 +181,42 @@ fn lift_takes_a_block_out_of_the_cabinet() {
 }
 
 #[test]
+fn a_turned_block_beside_the_housing_is_gripped_across_its_side() {
+    // The big block in the right compartment, turned 18° (chain 60 of the 1000: CALVIN's
+    // start yaw for this state), the door on the left. A hand along x cannot straddle it
+    // clear of the right housing: its end met the incline 3 cm above the grasp, the fingers
+    // closed on the block's top edge and squeezed it out.
+    let mut w = World::new(&Scene::load("D").unwrap()).unwrap();
+    let state = SymState {
+        led: 1,
+        lightbulb: 0,
+        slider: Slider::Left,
+        drawer: Drawer::Open,
+        red_block: Place::Table,
+        blue_block: Place::SliderLeft,
+        pink_block: Place::SliderRight,
+        grasped: 0,
+    };
+    let (robot, scene) = reset_vectors(&w, &state).unwrap();
+    w.reset_from_obs(&robot, &scene).unwrap();
+    let block_yaw = euler_from_quat(w.block_pose(2).rotation)[2];
+    let half_pi = std::f32::consts::FRAC_PI_2;
+    assert!(
+        (block_yaw - half_pi).abs() > 0.25,
+        "pink's start yaw {block_yaw}"
+    );
+    let start = w.snapshot();
+    let mut yaw = 0.0;
+    follow(&mut w, |p| {
+        yaw = p.grasp_yaw(2, Planner::tcp_yaw(p.world));
+        p.lift(2, yaw);
+    });
+    let off = wrap_near(yaw, half_pi, std::f32::consts::PI) - half_pi;
+    assert!(off.abs() > 0.2, "the hand lay along x (yaw {yaw})");
+    assert!(done("lift_pink_block_slider", &start, &w.snapshot()));
+}
+
+#[test]
 fn rotate_turns_the_block_and_lets_go() {
     let mut w = default_world();
     let start = w.snapshot();

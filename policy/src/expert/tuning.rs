@@ -35,7 +35,11 @@ pub struct ExpertTuning {
     /// Margin kept between a finger's place beside a block and the next block, m (default
     /// 0.025: a finger is 2 cm wide, plus 5 mm).
     pub finger_margin: f32,
-    /// How far past a part's threshold a let-go part is predicted to coast, m (default 0.005).
+    /// How far past a part's threshold a let-go part is predicted to coast, m (default 0.01:
+    /// at 0.005 a drawer pulled by a carrying hand stopped a few millimetres short of its
+    /// threshold in 28 of 71 such openings in the 1000 chains, and the pull the hand then
+    /// finished with the block still on the drawer failed the next place; 0.01 and 0.0125
+    /// leave 10, 0.015 21).
     pub release_margin: f32,
     /// The door's deceleration when let go, m per control step² (default 0.003: 4 N of
     /// brake on 1.54 kg is 2.6 m/s², measured 0.003 m/step² after the hand stops).
@@ -67,7 +71,7 @@ impl Default for ExpertTuning {
             rotate_turn: 1.45,
             place_slack: 0.02,
             finger_margin: 0.025,
-            release_margin: 0.005,
+            release_margin: 0.01,
             door_decel: 0.003,
             drawer_decel: 0.0013,
             block_decel: 0.005,
