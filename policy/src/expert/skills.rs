@@ -378,6 +378,13 @@ impl Planner<'_> {
                 }
             }
         }
+        if !carrying && self.block_over_hand(hook) {
+            // An empty hand lies along y here, its back end over the desk top: a block resting
+            // there (pushed or turned at the drawer's end of the desk) was caught by the hand
+            // on its way down and dragged into the opening drawer (3 of the 8 failed
+            // `lift_pink_block_table` in the 1000 chains). Along x the hand keeps in front.
+            r = down(std::f32::consts::FRAC_PI_2, 0.0);
+        }
         self.approach(hook + Vector::new(0.0, 0.0, 0.10), r, CLOSE);
         self.go(hook, r, CLOSE, 2);
         let pulled = hook - Vector::new(0.0, side * travel, 0.0);
@@ -393,6 +400,20 @@ impl Planner<'_> {
             slow,
             delta > 0.0,
         );
+    }
+
+    /// Whether a block on the desk top lies where a hand along y at `p` (its closing axis
+    /// along y) reaches over the desk.
+    fn block_over_hand(&self, p: Vector) -> bool {
+        let d = self.desk;
+        (0..self.world.num_blocks()).any(|i| {
+            let c = self.world.block_pose(i).translation;
+            let resting = c.z < d.top_z + self.world.block_half_extents(i)[2] + 0.01;
+            d.on_desk_top(c.to_array())
+                && resting
+                && (c.x - p.x).abs() < self.half_x(i) + d.hand_half_width + 0.01
+                && c.y - self.half_y(i) < p.y + d.hand_half_length + 0.01
+        })
     }
 
     /// The drawer handle's bar (the drawer box holding the handle frame `h`) and the y where

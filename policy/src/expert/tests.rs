@@ -331,6 +331,22 @@ fn the_door_slides_both_ways() {
 }
 
 #[test]
+fn opening_the_drawer_leaves_a_block_on_the_desk_above_it_alone() {
+    // Red pushed to the drawer's end of the desk top, just behind the handle: a hand along y
+    // reached over it on its way down and dragged it into the opening drawer.
+    let mut w = red_at(0.17, -0.12);
+    let before = w.block_pose(0).translation;
+    let start = w.snapshot();
+    follow(&mut w, |p| p.move_drawer(0.12));
+    assert!(done("open_drawer", &start, &w.snapshot()));
+    let after = w.block_pose(0).translation;
+    assert!(
+        (after - before).length() < 0.005,
+        "red moved from {before} to {after}"
+    );
+}
+
+#[test]
 fn pressing_the_button_toggles_the_led() {
     let mut w = default_world();
     assert!(!w.lights().led);
