@@ -349,10 +349,16 @@ impl Planner<'_> {
     /// go as soon as the drawer would coast past the threshold by itself.
     pub fn move_drawer(&mut self, delta: f32) {
         let h = self.frame("drawer_handle");
-        let mut r = down(0.0, 0.0);
         let q = self.world.scene_obs()[1];
         let carried = self.carried_block();
         let carrying = carried.is_some();
+        // An empty hand either way round; a carrying one as it was tuned (turned round, its
+        // carried pulls left the block on the drawer more often: 10 more failed places).
+        let mut r = if carrying {
+            down(0.0, 0.0)
+        } else {
+            down(self.half_turn_near_wrist(0.0), 0.0)
+        };
         let (side, travel) = if delta > 0.0 {
             (1.0, delta + 0.035)
         } else {
@@ -383,7 +389,7 @@ impl Planner<'_> {
             // there (pushed or turned at the drawer's end of the desk) was caught by the hand
             // on its way down and dragged into the opening drawer (3 of the 8 failed
             // `lift_pink_block_table` in the 1000 chains). Along x the hand keeps in front.
-            r = down(std::f32::consts::FRAC_PI_2, 0.0);
+            r = down(self.half_turn_near_wrist(std::f32::consts::FRAC_PI_2), 0.0);
         }
         self.approach(hook + Vector::new(0.0, 0.0, 0.10), r, CLOSE);
         self.go(hook, r, CLOSE, 2);
@@ -400,6 +406,15 @@ impl Planner<'_> {
             slow,
             delta > 0.0,
         );
+    }
+
+    /// `yaw` or `yaw + π`, whichever is nearer the wrist's yaw now: the hand is the same
+    /// either way round (a closed hand pushing a part, or a held block), and turning the
+    /// other way drove the last wrist joint into its limit, where the IK lost the target
+    /// (after a block turned left the hand stalled 30 cm above the open drawer's handle:
+    /// all 7 failed `close_drawer` in the 1000 chains).
+    fn half_turn_near_wrist(&self, yaw: f32) -> f32 {
+        wrap_near(yaw, Planner::tcp_yaw(self.world), std::f32::consts::PI)
     }
 
     /// Whether a block on the desk top lies where a hand along y at `p` (its closing axis

@@ -347,6 +347,28 @@ fn opening_the_drawer_leaves_a_block_on_the_desk_above_it_alone() {
 }
 
 #[test]
+fn the_drawer_closes_after_the_wrist_turned_left() {
+    // Chain 188 of the 1000: pink turned left, then the open drawer closed. Turning the hand
+    // back to yaw 0 drove the last wrist joint into its limit; yaw π is the same closed hand.
+    let mut w = world(Place::Table, Place::SliderRight, Place::Table, Drawer::Open);
+    follow(&mut w, |p| {
+        let turn = p.tuning.rotate_turn;
+        let yaw = p.grasp_yaw(2, Planner::tcp_yaw(p.world) - turn / 2.0);
+        p.rotate(2, yaw, turn);
+    });
+    let start = w.snapshot();
+    follow(&mut w, |p| {
+        p.let_go(false);
+        p.move_drawer(-0.12)
+    });
+    assert!(
+        done("close_drawer", &start, &w.snapshot()),
+        "drawer at {}",
+        w.scene_obs()[1]
+    );
+}
+
+#[test]
 fn pressing_the_button_toggles_the_led() {
     let mut w = default_world();
     assert!(!w.lights().led);
