@@ -196,6 +196,10 @@ fn non_robot(c: &ContactSet) -> ContactSet {
         .collect()
 }
 
+fn touches_non_robot(c: &ContactSet) -> bool {
+    c.iter().any(|c| c.body != BodyRef::Robot)
+}
+
 fn touches_robot(c: &ContactSet) -> bool {
     c.iter().any(|c| c.body == BodyRef::Robot)
 }
@@ -230,11 +234,23 @@ fn names(c: &ContactSet) -> String {
         .join(", ")
 }
 
-fn ensure(ok: bool, reason: impl FnOnce() -> String) -> Result<(), String> {
-    if ok {
-        Ok(())
-    } else {
-        Err(reason())
+/// How a check reports a failure: with its reason, or (to judge many tasks a step) with an
+/// empty one, never formatted. Formatting the reasons was three quarters of judging all 34
+/// tasks, most of which are not done at any step.
+#[derive(Clone, Copy)]
+struct Reasons(bool);
+
+impl Reasons {
+    fn ensure(self, ok: bool, reason: impl FnOnce() -> String) -> Result<(), String> {
+        match (ok, self.0) {
+            (true, _) => Ok(()),
+            (false, true) => Err(reason()),
+            (false, false) => Err(String::new()),
+        }
+    }
+
+    fn fail(self, reason: impl FnOnce() -> String) -> Result<(), String> {
+        self.ensure(false, reason)
     }
 }
 
@@ -242,16 +258,29 @@ impl Check {
     /// Whether the task counts as done between `start` and `end` and, when not, why not; an
     /// error when the check cannot be judged in this scene.
     pub fn evaluate(&self, start: &Snapshot, end: &Snapshot) -> Result<Verdict, TaskError> {
+        self.judgeable(start, end)?;
+        Ok(match self.judge(start, end, Reasons(true)) {
+            Ok(()) => Verdict::Done,
+            Err(why) => Verdict::NotDone(why),
+        })
+    }
+
+    /// Whether the task counts as done between `start` and `end`: [`Check::evaluate`]'s
+    /// verdict without its reason, for callers that judge many tasks a step.
+    pub fn is_done(&self, start: &Snapshot, end: &Snapshot) -> Result<bool, TaskError> {
+        self.judgeable(start, end)?;
+        Ok(self.judge(start, end, Reasons(false)).is_ok())
+    }
+
+    /// An error when the check names a block that one of the snapshots does not have.
+    fn judgeable(&self, start: &Snapshot, end: &Snapshot) -> Result<(), TaskError> {
         if let Some(name) = self.block() {
             let has = |s: &Snapshot| s.blocks.iter().any(|b| b.name == name);
             if !has(start) || !has(end) {
                 return Err(TaskError::UnknownBlock(name.to_string()));
             }
         }
-        Ok(match self.judge(start, end) {
-            Ok(()) => Verdict::Done,
-            Err(why) => Verdict::NotDone(why),
-        })
+        Ok(())
     }
 
     /// The block the check is about, for the checks about one block.
@@ -264,7 +293,7 @@ impl Check {
         }
     }
 
-    fn judge(&self, start: &Snapshot, end: &Snapshot) -> Result<(), String> {
+    fn judge(&self, start: &Snapshot, end: &Snapshot, r: Reasons) -> Result<(), String> {
         match self {
             Check::Rotate {
                 block: name,
@@ -278,51 +307,61 @@ impl Check {
                     .map(|k| (e.position[k] - s.position[k]).powi(2))
                     .sum::<f32>()
                     .sqrt();
-                ensure(moved <= *max_move, || {
+                r.ensure(moved <= *max_move, || {
                     format!("moved {moved:.3} m > {max_move}")
                 })?;
-                let others = non_robot(&e.contacts);
-                ensure(!others.is_empty(), || {
+                r.ensure(touches_non_robot(&e.contacts), || {
                     "not resting on anything at the end".into()
                 })?;
                 let qs = Rotation::from_array(s.quaternion);
                 let qe = Rotation::from_array(e.quaternion);
-                let r = euler_from_quat(qe * qs.inverse()).map(f32::to_degrees);
-                ensure(r[0].abs() < *tolerance && r[1].abs() < *tolerance, || {
-                    format!("tilted x {:.1}°, y {:.1}° (limit {tolerance}°)", r[0], r[1])
-                })?;
+                let turn = euler_from_quat(qe * qs.inverse()).map(f32::to_degrees);
+                r.ensure(
+                    turn[0].abs() < *tolerance && turn[1].abs() < *tolerance,
+                    || {
+                        format!(
+                            "tilted x {:.1}°, y {:.1}° (limit {tolerance}°)",
+                            turn[0], turn[1]
+                        )
+                    },
+                )?;
                 if *degrees > 0.0 {
-                    ensure(r[2] > *degrees && r[2] < 180.0, || {
-                        format!("z rotation {:.1}° not in ({degrees}, 180)", r[2])
+                    r.ensure(turn[2] > *degrees && turn[2] < 180.0, || {
+                        format!("z rotation {:.1}° not in ({degrees}, 180)", turn[2])
                     })
                 } else {
-                    ensure(r[2] < *degrees && r[2] > -180.0, || {
-                        format!("z rotation {:.1}° not in (-180, {degrees})", r[2])
+                    r.ensure(turn[2] < *degrees && turn[2] > -180.0, || {
+                        format!("z rotation {:.1}° not in (-180, {degrees})", turn[2])
                     })
                 }
             }
             Check::Push { block: name, dx } => {
                 let (_, s) = block(start, name)?;
                 let (_, e) = block(end, name)?;
-                let (cs, ce) = (non_robot(&s.contacts), non_robot(&e.contacts));
-                ensure(!cs.is_empty(), || {
+                r.ensure(touches_non_robot(&s.contacts), || {
                     "not resting on anything at the start".into()
                 })?;
-                ensure(!ce.is_empty(), || {
+                r.ensure(touches_non_robot(&e.contacts), || {
                     "not resting on anything at the end".into()
                 })?;
-                ensure(cs.is_subset(&ce), || {
+                // Every support at the start is one at the end (the robot is no support).
+                let kept = s
+                    .contacts
+                    .iter()
+                    .filter(|c| c.body != BodyRef::Robot)
+                    .all(|c| e.contacts.contains(c));
+                r.ensure(kept, || {
                     format!(
                         "left its support: started on {}, ends on {}",
-                        names(&cs),
-                        names(&ce)
+                        names(&non_robot(&s.contacts)),
+                        names(&non_robot(&e.contacts))
                     )
                 })?;
                 let d = e.position[0] - s.position[0];
                 if *dx > 0.0 {
-                    ensure(d > *dx, || format!("dx {d:.3} < {dx}"))
+                    r.ensure(d > *dx, || format!("dx {d:.3} < {dx}"))
                 } else {
-                    ensure(d < *dx, || format!("dx {d:.3} > {dx}"))
+                    r.ensure(d < *dx, || format!("dx {d:.3} > {dx}"))
                 }
             }
             Check::MovePart { part, delta } => {
@@ -332,9 +371,9 @@ impl Check {
                 };
                 let d = end.joints[k] - start.joints[k];
                 if *delta > 0.0 {
-                    ensure(d > *delta, || format!("moved {d:.3} < {delta}"))
+                    r.ensure(d > *delta, || format!("moved {d:.3} < {delta}"))
                 } else {
-                    ensure(d < *delta, || format!("moved {d:.3} > {delta}"))
+                    r.ensure(d < *delta, || format!("moved {d:.3} > {delta}"))
                 }
             }
             Check::Lift {
@@ -344,18 +383,18 @@ impl Check {
             } => {
                 let (_, s) = block(start, name)?;
                 let (_, e) = block(end, name)?;
-                ensure(touches_desk_link(&s.contacts, surface), || {
+                r.ensure(touches_desk_link(&s.contacts, surface), || {
                     format!(
                         "did not start on desk/{surface} (started on {})",
                         names(&non_robot(&s.contacts))
                     )
                 })?;
                 let d = e.position[2] - s.position[2];
-                ensure(d > *dz, || format!("dz {d:.3} < {dz}"))?;
-                ensure(touches_robot(&e.contacts), || {
+                r.ensure(d > *dz, || format!("dz {d:.3} < {dz}"))?;
+                r.ensure(touches_robot(&e.contacts), || {
                     "the robot does not hold it".into()
                 })?;
-                ensure(n_bodies(&e.contacts) == 1, || {
+                r.ensure(n_bodies(&e.contacts) == 1, || {
                     format!("not in the air: touches {}", names(&e.contacts))
                 })
             }
@@ -370,7 +409,7 @@ impl Check {
                         }
                     })
                     .collect();
-                ensure(
+                r.ensure(
                     n_bodies(&start.robot_contacts) == 1 && held.len() == 1,
                     || {
                         format!(
@@ -381,7 +420,7 @@ impl Check {
                 )?;
                 let i = held[0];
                 let s = &start.blocks[i];
-                ensure(n_bodies(&s.contacts) == 1, || {
+                r.ensure(n_bodies(&s.contacts) == 1, || {
                     format!(
                         "{} is not held in the air at the start (touches {})",
                         s.name,
@@ -389,10 +428,10 @@ impl Check {
                     )
                 })?;
                 let e = &end.blocks[i];
-                ensure(!touches_robot(&e.contacts), || {
+                r.ensure(!touches_robot(&e.contacts), || {
                     format!("the robot still touches {}", e.name)
                 })?;
-                ensure(touches_desk_link(&e.contacts, surface), || {
+                r.ensure(touches_desk_link(&e.contacts, surface), || {
                     format!(
                         "{} is not on desk/{surface} (touches {})",
                         e.name,
@@ -403,81 +442,84 @@ impl Check {
             Check::Stack { max_speed } => {
                 let mut why = Vec::new();
                 for (s, e) in start.blocks.iter().zip(&end.blocks) {
-                    let r = ensure(!touches_block(&s.contacts), || {
-                        "touched a block at the start".into()
-                    })
-                    .and_then(|_| {
-                        ensure(only_blocks(&e.contacts), || {
-                            format!("ends on {}", names(&e.contacts))
+                    let outcome = r
+                        .ensure(!touches_block(&s.contacts), || {
+                            "touched a block at the start".into()
                         })
-                    })
-                    .and_then(|_| ensure(slow(e, *max_speed), || "still moving".into()));
-                    match r {
+                        .and_then(|_| {
+                            r.ensure(only_blocks(&e.contacts), || {
+                                format!("ends on {}", names(&e.contacts))
+                            })
+                        })
+                        .and_then(|_| r.ensure(slow(e, *max_speed), || "still moving".into()));
+                    match outcome {
                         Ok(()) => return Ok(()),
-                        Err(w) => why.push(format!("{}: {w}", s.name)),
+                        Err(w) if r.0 => why.push(format!("{}: {w}", s.name)),
+                        Err(_) => {}
                     }
                 }
-                Err(format!("no block stacked ({})", why.join("; ")))
+                r.fail(|| format!("no block stacked ({})", why.join("; ")))
             }
             Check::Unstack { max_speed } => {
                 let mut why = Vec::new();
                 for (s, e) in start.blocks.iter().zip(&end.blocks) {
-                    let r = ensure(only_blocks(&s.contacts) && slow(s, *max_speed), || {
-                        "was not resting on blocks only at the start".into()
-                    })
-                    .and_then(|_| {
-                        ensure(!touches_block(&e.contacts), || {
-                            format!("still touches {}", names(&e.contacts))
+                    let outcome = r
+                        .ensure(only_blocks(&s.contacts) && slow(s, *max_speed), || {
+                            "was not resting on blocks only at the start".into()
                         })
-                    });
-                    match r {
+                        .and_then(|_| {
+                            r.ensure(!touches_block(&e.contacts), || {
+                                format!("still touches {}", names(&e.contacts))
+                            })
+                        });
+                    match outcome {
                         Ok(()) => return Ok(()),
-                        Err(w) => why.push(format!("{}: {w}", s.name)),
+                        Err(w) if r.0 => why.push(format!("{}: {w}", s.name)),
+                        Err(_) => {}
                     }
                 }
-                Err(format!("no block unstacked ({})", why.join("; ")))
+                r.fail(|| format!("no block unstacked ({})", why.join("; ")))
             }
             Check::PushIntoDrawer => {
                 let mut why = Vec::new();
                 for (s, e) in start.blocks.iter().zip(&end.blocks) {
                     let only_desk_top =
                         s.contacts.len() == 1 && touches_desk_link(&s.contacts, "base_link");
-                    let r = ensure(
-                        !touches_robot(&s.contacts) && !touches_robot(&e.contacts),
-                        || "touched by the robot".into(),
-                    )
-                    .and_then(|_| {
-                        ensure(only_desk_top, || {
-                            format!("started on {}", names(&s.contacts))
+                    let outcome = r
+                        .ensure(
+                            !touches_robot(&s.contacts) && !touches_robot(&e.contacts),
+                            || "touched by the robot".into(),
+                        )
+                        .and_then(|_| {
+                            r.ensure(only_desk_top, || {
+                                format!("started on {}", names(&s.contacts))
+                            })
                         })
-                    })
-                    .and_then(|_| {
-                        ensure(touches_desk_link(&e.contacts, "drawer_link"), || {
-                            format!("ends on {}", names(&e.contacts))
-                        })
-                    });
-                    match r {
+                        .and_then(|_| {
+                            r.ensure(touches_desk_link(&e.contacts, "drawer_link"), || {
+                                format!("ends on {}", names(&e.contacts))
+                            })
+                        });
+                    match outcome {
                         Ok(()) => return Ok(()),
-                        Err(w) => why.push(format!("{}: {w}", s.name)),
+                        Err(w) if r.0 => why.push(format!("{}: {w}", s.name)),
+                        Err(_) => {}
                     }
                 }
-                Err(format!(
-                    "no block pushed into the drawer ({})",
-                    why.join("; ")
-                ))
+                r.fail(|| format!("no block pushed into the drawer ({})", why.join("; ")))
             }
             Check::Toggle { light, from, to } => {
                 let get = |s: &Snapshot| match light {
                     LightName::Led => s.lights.led,
                     LightName::Bulb => s.lights.bulb,
                 };
-                ensure(get(start) == *from, || {
+                r.ensure(get(start) == *from, || {
                     format!(
                         "light was {} at the start",
                         if get(start) { "on" } else { "off" }
                     )
                 })?;
-                ensure(get(end) == *to, || {
+                r.ensure(get(end) == *to, || {
                     format!("light is {}", if get(end) { "on" } else { "off" })
                 })
             }

@@ -48,14 +48,25 @@ fn base() -> Snapshot {
     }
 }
 
+/// The task's verdict, checked against `Check::is_done` (the verdict without its reason) on
+/// every case of this file, passing and failing.
 fn check(task: &str, start: &Snapshot, end: &Snapshot) -> Result<(), String> {
-    match TaskTable::bundled()
+    let check = &TaskTable::bundled()
         .get(task)
         .unwrap_or_else(|| panic!("task {task}"))
-        .check
+        .check;
+    let verdict = check
         .evaluate(start, end)
-        .expect("the snapshot has the task's block")
-    {
+        .expect("the snapshot has the task's block");
+    let done = check
+        .is_done(start, end)
+        .expect("the snapshot has the task's block");
+    assert_eq!(
+        done,
+        verdict.is_done(),
+        "{task}: is_done disagrees with {verdict:?}"
+    );
+    match verdict {
         Verdict::Done => Ok(()),
         Verdict::NotDone(why) => Err(why),
     }

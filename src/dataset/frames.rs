@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
 use playtable_sim::world::Snapshot;
-use playtable_sim::{Action, TaskTable, Verdict, World};
+use playtable_sim::{Action, TaskTable, World};
 use serde::{Deserialize, Serialize};
 
 use super::DatasetError;
@@ -273,7 +273,7 @@ impl<F: FrameOut> ChainCollector<F> {
             let task = self.table.get(&due.task);
             let earlier = self.ring.iter().find(|(t, _)| *t == from).map(|(_, s)| s);
             if let (Some(task), Some(earlier)) = (task, earlier) {
-                if matches!(task.check.evaluate(earlier, now), Ok(Verdict::Done)) {
+                if matches!(task.check.is_done(earlier, now), Ok(true)) {
                     start = from;
                 }
             }

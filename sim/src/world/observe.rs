@@ -44,7 +44,15 @@ impl World {
         o
     }
 
-    pub(crate) fn contacts_of(&self, colliders: &[ColliderHandle]) -> ContactSet {
+    /// What the colliders touch, by owner, leaving out owners of the body `skip` (the robot's
+    /// own links for the robot's contacts). Owners are looked up before the distance query:
+    /// the pairs between the robot's own links were nine tenths of the queries a snapshot
+    /// made (fingers against each other, the arm's cylinders), all thrown away afterwards.
+    pub(crate) fn contacts_of(
+        &self,
+        colliders: &[ColliderHandle],
+        skip: Option<&BodyRef>,
+    ) -> ContactSet {
         use rapier3d::parry::query;
         let threshold = self.scene.physics.contact_distance;
         let mut out = BTreeSet::new();
@@ -55,6 +63,12 @@ impl World {
                 } else {
                     pair.collider1
                 };
+                let Some(owner) = self.owners.get(&other) else {
+                    continue;
+                };
+                if skip == Some(&owner.body) || out.contains(owner) {
+                    continue;
+                }
                 // The exact distance between the two shapes where they are now. The narrow
                 // phase's manifold points can be stale: a block resting still on the shelf
                 // kept points 1.0-1.6 mm away while the shapes touched (0 mm, 5 µm deep),
@@ -64,9 +78,7 @@ impl World {
                     .map(|d| d.distance < threshold)
                     .unwrap_or(false);
                 if touching {
-                    if let Some(owner) = self.owners.get(&other) {
-                        out.insert(owner.clone());
-                    }
+                    out.insert(owner.clone());
                 }
             }
         }
@@ -79,11 +91,7 @@ impl World {
         for cols in self.robot_urdf.colliders.values() {
             robot_cols.extend_from_slice(cols);
         }
-        let robot_contacts = self
-            .contacts_of(&robot_cols)
-            .into_iter()
-            .filter(|c| c.body != BodyRef::Robot)
-            .collect();
+        let robot_contacts = self.contacts_of(&robot_cols, Some(&BodyRef::Robot));
         let blocks = self
             .blocks
             .iter()
@@ -98,7 +106,7 @@ impl World {
                     quaternion: pose.rotation.to_array(),
                     linvel: body.linvel().to_array(),
                     angvel: body.angvel().to_array(),
-                    contacts: self.contacts_of(&cols),
+                    contacts: self.contacts_of(&cols, None),
                 }
             })
             .collect();
