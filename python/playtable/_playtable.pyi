@@ -58,7 +58,9 @@ def explain(
 class VecWorld:
     """N worlds of one scene stepped with one call, all cameras rendered in one submission."""
 
-    def __init__(self, num_envs: int, scene: str = "D", render: bool = True, threads: int = 1) -> None: ...
+    def __init__(
+        self, num_envs: int, scene: str = "D", render: bool = True, threads: int = 1, max_episode_steps: Optional[int] = None
+    ) -> None: ...
     @property
     def num_envs(self) -> int: ...
     def reset_random(self, i: int, seed: int) -> None:
@@ -67,13 +69,22 @@ class VecWorld:
         """Rebuilds world ``i`` from CALVIN's state vectors."""
     def reset_state(self, i: int, state_json: str) -> None:
         """Rebuilds world ``i`` at a CALVIN symbolic state (JSON)."""
-    def step(self, kind: str, actions: np.ndarray, mask: Optional[list[bool]] = None) -> None:
-        """Steps the worlds of ``mask`` (all by default) by their rows of ``actions`` (N x len)."""
+    def step(
+        self,
+        kind: str,
+        actions: np.ndarray,
+        mask: Optional[list[bool]] = None,
+        tasks: Optional[list[Optional[str]]] = None,
+    ) -> Optional[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[int]]]:
+        """Steps the worlds of ``mask`` (all by default) by their rows of ``actions`` (N x len);
+        with ``tasks``, then judges every world as ``judge`` does and returns the step's
+        rewards, terminated, truncated (``[N]`` arrays), the tasks each world completed since
+        its reset (an object array of lists) and the worlds whose episode ended."""
     def robot_obs(self) -> np.ndarray:
         """N x 15 float32."""
     def scene_obs(self) -> np.ndarray:
         """N x 24 float32."""
     def images(self) -> dict[str, dict[str, np.ndarray]]:
         """``{"rgb_obs": {"rgb_NAME": N x H x W x 3}, "depth_obs": {"depth_NAME": N x H x W}}``."""
-    def judge(self, tasks: list[Optional[str]]) -> tuple[list[bool], list[list[str]]]:
+    def judge(self, tasks: list[Optional[str]]) -> tuple[np.ndarray, np.ndarray]:
         """Per world, whether its task is done since its reset, and every task done since."""

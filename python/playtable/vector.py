@@ -64,10 +64,9 @@ class VectorEnv(gym.vector.VectorEnv):
         if max_episode_steps < 1:
             raise ValueError(f"max_episode_steps: expected at least 1, got {max_episode_steps}")
         self.num_envs = int(num_envs)
-        self._vec = _playtable.VecWorld(self.num_envs, scene, bool(render), int(threads))
+        self._vec = _playtable.VecWorld(self.num_envs, scene, bool(render), int(threads), int(max_episode_steps))
         self._render = bool(render)
         self._seed = int(seed)
-        self._max_steps = int(max_episode_steps)
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.render_mode = render_mode
@@ -80,8 +79,9 @@ class VectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs: list = [None] * self.num_envs
         self._reset_before = np.zeros(self.num_envs, dtype=bool)
-        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
-        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        # Worlds whose episode ended, to be reset before they step again (next_step), or that
+        # refuse to step (disabled).
+        self._ended: list = []
         self._last_images: Optional[dict] = None
 
     def set_task(self, task: Union[None, str, Sequence[Optional[str]]]) -> None:
@@ -103,7 +103,6 @@ class VectorEnv(gym.vector.VectorEnv):
         layout = _layout(seed, self._seed + i, bool(self._reset_before[i]), self._rngs[i])
         self._vec.reset_random(i, layout)
         self._reset_before[i] = True
-        self._elapsed[i] = 0
 
     def _obs(self) -> dict:
         obs = {"robot_obs": self._vec.robot_obs(), "scene_obs": self._vec.scene_obs()}
@@ -113,12 +112,12 @@ class VectorEnv(gym.vector.VectorEnv):
             self._last_images = images
         return obs
 
-    def _judge(self) -> tuple:
-        """Whether each world's task is done, and its info (tasks completed since its reset)."""
-        done, names = self._vec.judge(self._tasks)
-        completed = np.empty(self.num_envs, dtype=object)
-        completed[:] = names
-        return np.asarray(done, dtype=bool), {"completed": completed, "_completed": np.ones(self.num_envs, dtype=bool)}
+    def _info(self, completed: np.ndarray) -> dict:
+        return {"completed": completed, "_completed": np.ones(self.num_envs, dtype=bool)}
+
+    def _judge(self) -> dict:
+        """The info of every world as it is: the tasks completed since its reset."""
+        return self._info(self._vec.judge(self._tasks)[1])
 
     def reset(self, *, seed: Union[None, int, Sequence[Optional[int]]] = None, options: Optional[dict] = None):
         """Resets every world (or those of ``options["reset_mask"]``); ``seed`` is one int (world
@@ -142,53 +141,48 @@ class VectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"reset_mask: expected {self.num_envs} booleans, got shape {mask.shape}")
         for i in np.flatnonzero(mask):
             self._reset_world(int(i), seeds[i])
-        self._autoreset[mask] = False
-        return self._obs(), self._judge()[1]
+        self._ended = [i for i in self._ended if not mask[i]]
+        return self._obs(), self._judge()
 
     def step(self, actions):
         """Steps every world by its row of ``actions`` (``[N, 7]``, CALVIN's relative action)."""
-        actions = np.asarray(actions, dtype=np.float64)
+        actions = np.ascontiguousarray(actions, dtype=np.float64)
         if actions.shape != (self.num_envs, 7):
             raise ValueError(f"actions: expected shape ({self.num_envs}, 7), got {actions.shape}")
-        if self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
-            ended = np.flatnonzero(self._autoreset).tolist()
-            raise RuntimeError(
-                f"worlds {ended} ended their episodes and autoreset is disabled: "
-                "reset them first with reset(options={'reset_mask': mask})"
-            )
-        if self._autoreset.any():
-            stepped = ~self._autoreset
-            for i in np.flatnonzero(self._autoreset):
-                self._reset_world(int(i), None)
-            self._vec.step("cartesian_rel", np.ascontiguousarray(actions), stepped.tolist())
-            self._elapsed[stepped] += 1
-            done, info = self._judge()
-            done &= stepped
-            truncated = stepped & (self._elapsed >= self._max_steps)
+        # The binding steps, judges and counts every world in one call (rewards, terminated,
+        # truncated, per world the tasks completed, the worlds whose episode ended): Python
+        # work after the images costs several times what it costs alone.
+        if self._ended:
+            if self.autoreset_mode == AutoresetMode.DISABLED:
+                raise RuntimeError(
+                    f"worlds {self._ended} ended their episodes and autoreset is disabled: "
+                    "reset them first with reset(options={'reset_mask': mask})"
+                )
+            stepped = [True] * self.num_envs
+            for i in self._ended:
+                self._reset_world(i, None)
+                stepped[i] = False
+            outcome = self._vec.step("cartesian_rel", actions, stepped, self._tasks)
         else:
-            # Every world steps (the common case): no mask to build, index or apply.
-            self._vec.step("cartesian_rel", np.ascontiguousarray(actions))
-            self._elapsed += 1
-            done, info = self._judge()
-            truncated = self._elapsed >= self._max_steps
-        rewards = done.astype(np.float64)
-        terminated = done
-        ended = terminated | truncated
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and ended.any():
+            outcome = self._vec.step("cartesian_rel", actions, None, self._tasks)
+        rewards, terminated, truncated, completed, ended = outcome
+        info = self._info(completed)
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and ended:
+            mask = np.zeros(self.num_envs, dtype=bool)
+            mask[ended] = True
             final_obs, final_info = self._obs(), info
-            for i in np.flatnonzero(ended):
-                self._reset_world(int(i), None)
-            obs, info = self._obs(), self._judge()[1]
-            info["final_obs"] = _rows(final_obs, ended)
-            info["_final_obs"] = ended.copy()
-            final_info["_completed"] = ended.copy()
+            for i in ended:
+                self._reset_world(i, None)
+            obs, info = self._obs(), self._judge()
+            info["final_obs"] = _rows(final_obs, mask)
+            info["_final_obs"] = mask.copy()
+            final_info["_completed"] = mask.copy()
             info["final_info"] = final_info
-            info["_final_info"] = ended.copy()
+            info["_final_info"] = mask.copy()
+            ended = []
         else:
             obs = self._obs()
-        # Worlds to reset before they step again: next_step does it on the next step, disabled
-        # refuses to step them; same_step has reset them already.
-        self._autoreset = np.zeros(self.num_envs, dtype=bool) if self.autoreset_mode == AutoresetMode.SAME_STEP else ended
+        self._ended = ended
         return obs, rewards, terminated, truncated, info
 
     def render(self):

@@ -198,7 +198,7 @@ impl World {
         self.table
             .tasks
             .iter()
-            .filter(|t| matches!(t.check.evaluate(start, &now), Ok(Verdict::Done)))
+            .filter(|t| matches!(t.check.is_done(start, &now), Ok(true)))
             .map(|t| t.name.clone())
             .collect()
     }

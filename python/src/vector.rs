@@ -2,13 +2,13 @@
 //! their observations as batched arrays; `playtable.VectorEnv` (Python) is built on it.
 
 use numpy::ndarray::{Array2, Array3, Array4};
-use numpy::{IntoPyArray, PyArray2, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
 use playtable::env::render_worlds;
 use playtable::render::Renderer;
 use playtable::sim::chains::SymState;
-use playtable::sim::{Action, Scene, Snapshot, TaskTable, Verdict, World};
+use playtable::sim::{Action, Scene, Snapshot, TaskTable, World};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 
 use crate::{runtime_error, value_error};
 
@@ -19,6 +19,10 @@ pub struct VecWorld {
     worlds: Vec<World>,
     /// The state at each world's last reset (its tasks are judged from there).
     starts: Vec<Option<Snapshot>>,
+    /// Each world's steps since its last reset.
+    elapsed: Vec<u64>,
+    /// Episodes are truncated at this many steps (never without it).
+    max_episode_steps: Option<u64>,
     renderer: Option<Renderer>,
     threads: usize,
     table: &'static TaskTable,
@@ -36,6 +40,20 @@ impl VecWorld {
         }
     }
 
+    /// An error unless `tasks` has one entry per world, each `None` or a task of the table.
+    fn check_tasks(&self, tasks: &[Option<String>]) -> PyResult<()> {
+        if tasks.len() != self.worlds.len() {
+            return Err(value_error(format!(
+                "tasks: expected {} entries (one per world)",
+                self.worlds.len()
+            )));
+        }
+        match tasks.iter().flatten().find(|t| self.table.get(t).is_none()) {
+            Some(name) => Err(value_error(format!("unknown task `{name}`"))),
+            None => Ok(()),
+        }
+    }
+
     /// A fresh world in slot `i` (a reset is then bit-identical to a new world's), reset by
     /// `reset`.
     fn fresh(&mut self, i: usize, reset: impl FnOnce(&mut World) -> PyResult<()>) -> PyResult<()> {
@@ -43,6 +61,7 @@ impl VecWorld {
         let mut world = World::new(&self.scene).map_err(runtime_error)?;
         reset(&mut world)?;
         self.starts[i] = Some(world.snapshot());
+        self.elapsed[i] = 0;
         self.worlds[i] = world;
         Ok(())
     }
@@ -51,8 +70,14 @@ impl VecWorld {
 #[pymethods]
 impl VecWorld {
     #[new]
-    #[pyo3(signature = (num_envs, scene = "D", render = true, threads = 1))]
-    fn new(num_envs: usize, scene: &str, render: bool, threads: usize) -> PyResult<VecWorld> {
+    #[pyo3(signature = (num_envs, scene = "D", render = true, threads = 1, max_episode_steps = None))]
+    fn new(
+        num_envs: usize,
+        scene: &str,
+        render: bool,
+        threads: usize,
+        max_episode_steps: Option<u64>,
+    ) -> PyResult<VecWorld> {
         if num_envs == 0 {
             return Err(value_error("num_envs: expected at least 1 world"));
         }
@@ -72,6 +97,8 @@ impl VecWorld {
         Ok(VecWorld {
             scene,
             starts: vec![None; num_envs],
+            elapsed: vec![0; num_envs],
+            max_episode_steps,
             worlds,
             renderer,
             threads,
@@ -111,14 +138,23 @@ impl VecWorld {
     /// Steps every world whose `mask` entry is true (all when no mask) by its row of
     /// `actions` (N x len, actions of the form `kind`), on `threads` threads: the worlds are
     /// independent, so the result does not depend on the number of threads.
-    #[pyo3(signature = (kind, actions, mask = None))]
-    fn step(
+    ///
+    /// With `tasks` (one name or `None` per world), every world is then judged as
+    /// [`VecWorld::judge`] does, in the same call and thread as its step while its state is
+    /// still in the cache, and the step's outcome returned as Gymnasium's vector API has it:
+    /// rewards (1 where a stepped world's task is done), terminated (the same), truncated (a
+    /// stepped world at `max_episode_steps` steps since its reset), the tasks each world
+    /// completed since its reset, and the worlds whose episode ended. Judged and counted from
+    /// Python after the images, the same work cost a tenth of a step.
+    #[pyo3(signature = (kind, actions, mask = None, tasks = None))]
+    fn step<'py>(
         &mut self,
-        py: Python<'_>,
+        py: Python<'py>,
         kind: &str,
         actions: PyReadonlyArray2<'_, f64>,
         mask: Option<Vec<bool>>,
-    ) -> PyResult<()> {
+        tasks: Option<Vec<Option<String>>>,
+    ) -> PyResult<Option<Outcome<'py>>> {
         let n = self.worlds.len();
         let a = actions.as_array();
         if a.nrows() != n {
@@ -132,40 +168,92 @@ impl VecWorld {
                 "mask: expected {n} entries (one per world)"
             )));
         }
+        if let Some(tasks) = &tasks {
+            self.check_tasks(tasks)?;
+        }
         let parsed = (0..n)
             .map(|i| {
+                if mask.as_ref().is_some_and(|m| !m[i]) {
+                    return Ok(None);
+                }
                 let row: Vec<f64> = a.row(i).to_vec();
-                Action::from_parts(kind, &row).map_err(|e| value_error(format!("world {i}: {e}")))
+                Action::from_parts(kind, &row)
+                    .map(Some)
+                    .map_err(|e| value_error(format!("world {i}: {e}")))
             })
-            .collect::<PyResult<Vec<Action>>>()?;
-        let mut work: Vec<(&mut World, Action)> = self
+            .collect::<PyResult<Vec<Option<Action>>>>()?;
+        let table = self.table;
+        let judge = tasks.is_some();
+        let mut work: Vec<Work> = self
             .worlds
             .iter_mut()
+            .zip(&self.starts)
             .zip(parsed)
-            .enumerate()
-            .filter(|(i, _)| mask.as_ref().is_none_or(|m| m[*i]))
-            .map(|(_, w)| w)
+            .zip(tasks.into_iter().flatten().chain(std::iter::repeat(None)))
+            .map(|(((world, start), action), task)| Work {
+                world,
+                start: start.as_ref(),
+                action,
+                task,
+                verdict: (false, Vec::new()),
+            })
             .collect();
-        let per_thread = work.len().div_ceil(self.threads).max(1);
-        let step_all = |chunk: &mut [(&mut World, Action)]| {
-            for (world, action) in chunk.iter_mut() {
-                world.step(action);
+        let per_thread = n.div_ceil(self.threads).max(1);
+        let run = |chunk: &mut [Work]| {
+            for w in chunk.iter_mut() {
+                if let Some(action) = &w.action {
+                    w.world.step(action);
+                }
+                if judge {
+                    w.verdict = judge_world(table, w.world, w.start, w.task.as_deref());
+                }
             }
         };
         py.allow_threads(|| {
-            if work.len() <= per_thread {
+            if n <= per_thread {
                 // One thread's worth: stepped here, not on a thread spawned for it (a spawn
                 // and join cost 0.03-0.1 ms a step, a few percent of a world-step).
-                step_all(&mut work);
+                run(&mut work);
             } else {
                 std::thread::scope(|s| {
                     for chunk in work.chunks_mut(per_thread) {
-                        s.spawn(move || step_all(chunk));
+                        s.spawn(move || run(chunk));
                     }
                 })
             }
         });
-        Ok(())
+        let mut rewards = Vec::with_capacity(n);
+        let mut terminated = Vec::with_capacity(n);
+        let mut truncated = Vec::with_capacity(n);
+        let mut completed = Vec::with_capacity(n);
+        let mut ended = Vec::new();
+        for (i, (w, elapsed)) in work.into_iter().zip(&mut self.elapsed).enumerate() {
+            let stepped = w.action.is_some();
+            *elapsed += u64::from(stepped);
+            if !judge {
+                continue;
+            }
+            let (done, names) = w.verdict;
+            let done = stepped && done;
+            let late = stepped && self.max_episode_steps.is_some_and(|m| *elapsed >= m);
+            rewards.push(f64::from(u8::from(done)));
+            terminated.push(done);
+            truncated.push(late);
+            completed.push(PyList::new(py, names)?.into_any().unbind());
+            if done || late {
+                ended.push(i);
+            }
+        }
+        if !judge {
+            return Ok(None);
+        }
+        Ok(Some((
+            rewards.into_pyarray(py),
+            terminated.into_pyarray(py),
+            truncated.into_pyarray(py),
+            completed.into_pyarray(py),
+            ended,
+        )))
     }
 
     /// Robot state vectors, N x 15 (float32).
@@ -224,39 +312,76 @@ impl VecWorld {
 
     /// Judges every world from one snapshot each: whether its task (`None`: no task) is
     /// done since its last reset, and every task it completed since then.
-    fn judge(&self, tasks: Vec<Option<String>>) -> PyResult<(Vec<bool>, Vec<Vec<String>>)> {
-        if tasks.len() != self.worlds.len() {
-            return Err(value_error(format!(
-                "tasks: expected {} entries (one per world)",
-                self.worlds.len()
-            )));
-        }
-        let mut done = Vec::with_capacity(tasks.len());
-        let mut completed = Vec::with_capacity(tasks.len());
-        for ((world, start), task) in self.worlds.iter().zip(&self.starts).zip(&tasks) {
-            if let Some(name) = task {
-                if self.table.get(name).is_none() {
-                    return Err(value_error(format!("unknown task `{name}`")));
-                }
-            }
-            let Some(start) = start else {
-                done.push(false);
-                completed.push(Vec::new());
-                continue;
-            };
-            let now = world.snapshot();
-            let names: Vec<String> = self
-                .table
-                .tasks
+    fn judge<'py>(&self, py: Python<'py>, tasks: Vec<Option<String>>) -> PyResult<Verdicts<'py>> {
+        self.check_tasks(&tasks)?;
+        let judged =
+            self.worlds
                 .iter()
-                .filter(|t| matches!(t.check.evaluate(start, &now), Ok(Verdict::Done)))
-                .map(|t| t.name.clone())
-                .collect();
-            done.push(task.as_ref().is_some_and(|t| names.contains(t)));
-            completed.push(names);
-        }
-        Ok((done, completed))
+                .zip(&self.starts)
+                .zip(&tasks)
+                .map(|((world, start), task)| {
+                    judge_world(self.table, world, start.as_ref(), task.as_deref())
+                });
+        verdicts(py, judged)
     }
+}
+
+/// Per world, whether its task is done (a bool array) and the names of the tasks it
+/// completed (an object array of lists).
+type Verdicts<'py> = (Bound<'py, PyArray1<bool>>, Bound<'py, PyArray1<PyObject>>);
+
+/// A judged step: rewards, terminated, truncated, the tasks completed (per world) and the
+/// worlds whose episode ended.
+type Outcome<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<bool>>,
+    Bound<'py, PyArray1<PyObject>>,
+    Vec<usize>,
+);
+
+fn verdicts<'py>(
+    py: Python<'py>,
+    judged: impl Iterator<Item = (bool, Vec<String>)>,
+) -> PyResult<Verdicts<'py>> {
+    let mut done = Vec::new();
+    let mut names = Vec::new();
+    for (d, n) in judged {
+        done.push(d);
+        names.push(PyList::new(py, n)?.into_any().unbind());
+    }
+    Ok((done.into_pyarray(py), names.into_pyarray(py)))
+}
+
+/// One world's share of a step: its action (`None`: not stepped) and its task to judge.
+struct Work<'a> {
+    world: &'a mut World,
+    start: Option<&'a Snapshot>,
+    action: Option<Action>,
+    task: Option<String>,
+    verdict: (bool, Vec<String>),
+}
+
+/// Whether `task` is done in `world` since `start` (never before a first reset), and every
+/// task of `table` completed since then.
+fn judge_world(
+    table: &TaskTable,
+    world: &World,
+    start: Option<&Snapshot>,
+    task: Option<&str>,
+) -> (bool, Vec<String>) {
+    let Some(start) = start else {
+        return (false, Vec::new());
+    };
+    let now = world.snapshot();
+    let names: Vec<String> = table
+        .tasks
+        .iter()
+        .filter(|t| matches!(t.check.is_done(start, &now), Ok(true)))
+        .map(|t| t.name.clone())
+        .collect();
+    let done = task.is_some_and(|t| names.iter().any(|n| n == t));
+    (done, names)
 }
 
 /// Rows of equal length as an N x len array.
