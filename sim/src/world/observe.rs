@@ -141,3 +141,81 @@ impl World {
         h.finish()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Action;
+
+    /// What `collider` touches, by brute force: the exact distance to every other collider
+    /// of the world with an owner, with no help from the narrow phase.
+    fn touched_by_brute_force(world: &World, collider: ColliderHandle) -> ContactSet {
+        use rapier3d::parry::query;
+        let threshold = world.scene.physics.contact_distance;
+        let a = &world.phys.colliders[collider];
+        world
+            .phys
+            .colliders
+            .iter()
+            .filter(|(h, _)| *h != collider)
+            .filter_map(|(h, b)| {
+                let owner = world.owners.get(&h)?;
+                let d = query::distance(a.position(), a.shape(), b.position(), b.shape()).ok()?;
+                (d.distance < threshold).then(|| owner.clone())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn snapshot_contacts_are_what_a_brute_force_search_finds() {
+        let scene = Scene::load("D").expect("bundled scene");
+        let (mut robot_touches, mut block_touches) = (0, 0);
+        for seed in 0..3 {
+            let mut world = World::new(&scene).expect("world");
+            world.reset_random(seed).expect("reset");
+            for i in 0..150 {
+                // Down toward the desk and its blocks while sweeping, the gripper toggling.
+                let t = i as f32 * 0.07 + seed as f32;
+                let grip = if (i / 40) % 2 == 0 { 1.0 } else { -1.0 };
+                world.step(&Action::CartesianRel([
+                    t.sin() * 0.6,
+                    (t * 0.7).cos() * 0.6,
+                    -0.4,
+                    0.0,
+                    0.0,
+                    0.0,
+                    grip,
+                ]));
+                let snap = world.snapshot();
+                let robot: ContactSet = world
+                    .robot_urdf
+                    .colliders
+                    .values()
+                    .flatten()
+                    .flat_map(|&c| touched_by_brute_force(&world, c))
+                    .filter(|c| c.body != BodyRef::Robot)
+                    .collect();
+                assert_eq!(snap.robot_contacts, robot, "seed {seed}, step {i}: robot");
+                robot_touches += robot.len();
+                for (b, block) in world.blocks.iter().zip(&snap.blocks) {
+                    let found: ContactSet = world.phys.bodies[b.body]
+                        .colliders()
+                        .iter()
+                        .flat_map(|&c| touched_by_brute_force(&world, c))
+                        .collect();
+                    assert_eq!(
+                        block.contacts, found,
+                        "seed {seed}, step {i}: {}",
+                        block.name
+                    );
+                    block_touches += found.len();
+                }
+            }
+        }
+        // Not a comparison of empty sets: the robot reached the desk and the blocks rested.
+        assert!(
+            robot_touches > 0 && block_touches > 0,
+            "{robot_touches} {block_touches}"
+        );
+    }
+}
