@@ -144,8 +144,9 @@ impl VecWorld {
     /// still in the cache, and the step's outcome returned as Gymnasium's vector API has it:
     /// rewards (1 where a stepped world's task is done), terminated (the same), truncated (a
     /// stepped world at `max_episode_steps` steps since its reset), the tasks each world
-    /// completed since its reset, and the worlds whose episode ended. Judged and counted from
-    /// Python after the images, the same work cost a tenth of a step.
+    /// completed since its reset, and the worlds whose episode ended. `VectorEnv.step` doing
+    /// this work itself, judging from Python, cost 47 us a call more than the bare step with
+    /// one world (7 us this way; docs/speed.md).
     #[pyo3(signature = (kind, actions, mask = None, tasks = None))]
     fn step<'py>(
         &mut self,
