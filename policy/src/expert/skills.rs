@@ -373,13 +373,30 @@ impl Planner<'_> {
             // (CALVIN's: 5.8 cm; closing along y, block and fingers are 6.4 cm).
             if let Some((bar, room_y)) = self.drawer_bar(h) {
                 let e = self.world.block_half_extents(i);
-                if 2.0 * e[0].max(e[1]) <= room_y - bar.max[1] - 0.006 {
-                    let tips = self.desk.fingertips_below_tcp;
-                    let y = 0.5 * (bar.max[1] + room_y);
-                    hook = Vector::new(h.x, y, bar.max[2] + tips + 0.001);
+                let room = room_y - bar.max[1] - 0.006;
+                let tips = self.desk.fingertips_below_tcp;
+                let y = 0.5 * (bar.max[1] + room_y);
+                let behind_bar = Vector::new(h.x, y, bar.max[2] + tips + 0.001);
+                // The block's extent along y with the hand at yaw 0, as it lies in the hand.
+                let rel = euler_from_quat(self.world.block_pose(i).rotation)[2]
+                    - Planner::tcp_yaw(self.world);
+                let along_y = 2.0 * (e[0] * rel.sin().abs() + e[1] * rel.cos().abs());
+                if 2.0 * e[0].max(e[1]) <= room {
+                    hook = behind_bar;
                     r = down(std::f32::consts::FRAC_PI_2, 0.0);
                     // Pulled at the bottom edge, the block turns in the grip when the drawer
                     // is yanked (4.2 kg to 0.45 m/s in two steps): pull at a third of the speed.
+                    slow = 3;
+                } else if along_y <= room {
+                    // Too long to turn across the room, but narrow enough as it lies (the
+                    // 4 cm side of the middle and big blocks): the hand at yaw 0 keeps the
+                    // fingers over the bar's top and hooks the block's lower centimetre behind
+                    // it. Lowered onto the handle instead, the block rested on the drawer and
+                    // the hand dragged it open by friction, too unpredictably to let go of it
+                    // cleanly: 1000 chains 4.923 -> 4.930, `--vary` 4.922 -> 4.931, `swapped`
+                    // 4.793 -> 4.800 (places that start on the drawer: 8 of D's 10 gone, 7
+                    // others, hooked, now start so).
+                    hook = behind_bar;
                     slow = 3;
                 }
             }

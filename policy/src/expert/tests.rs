@@ -495,3 +495,50 @@ fn the_desk_geometry_is_measured_from_the_scene() {
         "{moved:?}"
     );
 }
+
+/// Runs `Scripted` on `task` as an evaluation does (its instruction, its plan, replanning
+/// included) until the task's check passes; the robot's contacts then.
+fn until_done(w: &mut World, s: &mut Scripted, task: &str) -> Vec<String> {
+    let t = TaskTable::bundled().get(task).unwrap();
+    let start = w.snapshot();
+    s.reset();
+    for _ in 0..360 {
+        let robot = w.robot_obs();
+        let scene = w.scene_obs();
+        let obs = Observation {
+            robot_obs: &robot,
+            scene_obs: &scene,
+            cameras: &[],
+            world: w,
+        };
+        let a = s.step(&obs, &t.instruction);
+        w.step(&a);
+        let now = w.snapshot();
+        if matches!(t.check.evaluate(&start, &now).unwrap(), Verdict::Done) {
+            return now.robot_contacts.iter().map(|c| c.to_string()).collect();
+        }
+    }
+    panic!("{task} not done in 360 steps");
+}
+
+#[test]
+fn a_carried_big_block_is_hooked_behind_the_drawer_bar_and_off_the_drawer_when_it_opens() {
+    // Chain 108 of the 1000: pink (8 cm long) lifted out of the left compartment. Lowered
+    // onto the handle it rested on the drawer, the hand dragged the drawer open by friction
+    // and still touched it when the drawer crossed the threshold, so the next subtask (a
+    // place) failed at once. Hooked by its lower centimetre behind the bar, the hand is off.
+    let mut w = world(
+        Place::SliderRight,
+        Place::Table,
+        Place::SliderLeft,
+        Drawer::Closed,
+    );
+    let mut s = Scripted::new();
+    until_done(&mut w, &mut s, "lift_pink_block_slider");
+    let contacts = until_done(&mut w, &mut s, "open_drawer");
+    assert_eq!(
+        contacts,
+        ["block2"],
+        "the robot touches {contacts:?} as the drawer opens"
+    );
+}
