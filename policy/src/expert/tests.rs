@@ -68,21 +68,26 @@ fn follow_watching(
     s.last_scene = w.scene_obs().to_vec();
     let mut steps = 0;
     while s.index < s.plan.len() {
-        let robot = w.robot_obs();
-        let scene = w.scene_obs();
-        let obs = Observation {
-            robot_obs: &robot,
-            scene_obs: &scene,
-            cameras: &[],
-            world: w,
-        };
-        let a = s.step(&obs, "");
-        w.step(&a);
+        step_once(w, &mut s, "");
         watch(w);
         steps += 1;
         assert!(steps < 1000, "the plan did not end");
     }
     steps
+}
+
+/// One control step: `s` acts on what the world shows under `instruction`, the world steps.
+fn step_once(w: &mut World, s: &mut Scripted, instruction: &str) {
+    let robot = w.robot_obs();
+    let scene = w.scene_obs();
+    let obs = Observation {
+        robot_obs: &robot,
+        scene_obs: &scene,
+        cameras: &[],
+        world: w,
+    };
+    let a = s.step(&obs, instruction);
+    w.step(&a);
 }
 
 /// Whether task `name`'s check passes between the two snapshots.
@@ -503,16 +508,7 @@ fn until_done(w: &mut World, s: &mut Scripted, task: &str) -> Vec<String> {
     let start = w.snapshot();
     s.reset();
     for _ in 0..360 {
-        let robot = w.robot_obs();
-        let scene = w.scene_obs();
-        let obs = Observation {
-            robot_obs: &robot,
-            scene_obs: &scene,
-            cameras: &[],
-            world: w,
-        };
-        let a = s.step(&obs, &t.instruction);
-        w.step(&a);
+        step_once(w, s, &t.instruction);
         let now = w.snapshot();
         if matches!(t.check.evaluate(&start, &now).unwrap(), Verdict::Done) {
             return now.robot_contacts.iter().map(|c| c.to_string()).collect();
