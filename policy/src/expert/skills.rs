@@ -84,6 +84,20 @@ impl Planner<'_> {
         // Under the cabinet roof the hand must lie along x (ψ near π/2 mod π); elsewhere stay
         // near the current wrist yaw.
         let under_roof = world.block_pose(i).translation.y > self.desk.roof_y;
+        // Along x is +π/2 or -π/2, the same grasp: take the one the wrist's last joint turns
+        // toward with the most room left. The hand turns the short way, and each radian of
+        // yaw turns that joint back by about one: from a yaw past -π/2 with the joint near its
+        // limit, the short way to +π/2 ran it into the limit, where the hand stayed stuck
+        // short of the block (4 of 7 failed `lift_*_slider` in the 1000 chains).
+        let q7 = world.robot_obs()[13];
+        let along_x = [FRAC_PI_2, -FRAC_PI_2]
+            .into_iter()
+            .min_by(|a, b| {
+                let after =
+                    |yaw: f32| (q7 - (wrap_near(yaw, reference, 2.0 * PI) - reference)).abs();
+                after(*a).total_cmp(&after(*b))
+            })
+            .unwrap_or(FRAC_PI_2);
         // Exactly along x when the block's x extent fits the open fingers: closing turns it
         // square. A hand turned 22° to match a block reaches over the back wall, where the
         // LED stands (13 of 38 failed lifts from the cabinet in 1000 chains).
@@ -103,9 +117,9 @@ impl Planner<'_> {
                 && self.housing_fits(i, turned)
                 && self.clears_back_wall(i, turned)
             {
-                return turned;
+                return wrap_near(turned, along_x, PI);
             }
-            return FRAC_PI_2;
+            return along_x;
         }
         // In the drawer the fingers open along x too, where its side walls leave room
         // (`DeskGeometry::drawer_free_x`): along y they open toward the front wall and the
@@ -123,7 +137,7 @@ impl Planner<'_> {
             .into_iter()
             .min_by(|a, b| off(*a).total_cmp(&off(*b)))
             .unwrap_or(across_y);
-        wrap_near(best, if under_roof { FRAC_PI_2 } else { reference }, PI)
+        wrap_near(best, if under_roof { along_x } else { reference }, PI)
     }
 
     /// How far (x) to move a hand lying along x (or nearly) over block `i` in the cabinet

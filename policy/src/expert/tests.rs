@@ -538,3 +538,36 @@ fn a_carried_big_block_is_hooked_behind_the_drawer_bar_and_off_the_drawer_when_i
         "the robot touches {contacts:?} as the drawer opens"
     );
 }
+
+#[test]
+fn a_hand_turned_past_minus_a_quarter_turn_lifts_from_the_cabinet_at_minus_pi_over_2() {
+    // Chain 258 of the 1000: after the push the hand lies at a yaw of about -1.9 rad with the
+    // wrist's last joint 0.2 rad from its limit. The short turn to +π/2 ran that joint into its
+    // limit and the hand stayed stuck above the cabinet for the rest of the subtask; -π/2 is
+    // the same grasp, a small turn away.
+    let mut w = World::new(&Scene::load("D").unwrap()).unwrap();
+    let state = SymState {
+        led: 0,
+        lightbulb: 0,
+        slider: Slider::Left,
+        drawer: Drawer::Open,
+        red_block: Place::Table,
+        blue_block: Place::SliderLeft,
+        pink_block: Place::Table,
+        grasped: 0,
+    };
+    let (robot, scene) = reset_vectors(&w, &state).unwrap();
+    w.reset_from_obs(&robot, &scene).unwrap();
+    let mut s = Scripted::new();
+    for task in [
+        "close_drawer",
+        "lift_pink_block_table",
+        "place_in_slider",
+        "push_red_block_left",
+    ] {
+        until_done(&mut w, &mut s, task);
+    }
+    let q7 = w.robot_obs()[13];
+    assert!(q7 > 2.5, "the wrist's last joint at {q7} after the push");
+    until_done(&mut w, &mut s, "lift_pink_block_slider");
+}
