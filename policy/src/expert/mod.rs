@@ -23,6 +23,7 @@ pub use desk::DeskGeometry;
 pub use tuning::ExpertTuning;
 
 use playtable_sim::math::quat_from_euler;
+use playtable_sim::tasks::Check;
 use playtable_sim::{Action, Orientation, TaskTable};
 use rapier3d::math::{Rotation, Vector};
 
@@ -46,6 +47,8 @@ pub struct Scripted {
     last_cmd: (Vector, Rotation),
     /// The gripper command when the plan was made.
     last_gripper: f32,
+    /// Control steps waited this subtask for the door to come to rest.
+    settled: u32,
 }
 
 impl Default for Scripted {
@@ -91,6 +94,7 @@ impl Scripted {
             replans: 0,
             last_scene: Vec::new(),
             last_cmd: (Vector::ZERO, Rotation::IDENTITY),
+            settled: 0,
         }
     }
 
@@ -110,6 +114,22 @@ impl Scripted {
     }
 }
 
+impl Scripted {
+    /// Whether the subtask lifts a block from the cabinet while the door still moves faster
+    /// than `settle_speed` (its step since the last observation; more than 3 cm is a reset,
+    /// not a step).
+    fn door_settling(&self, obs: &Observation<'_>, instruction: &str) -> bool {
+        let lifts_from_cabinet = self.table.by_instruction(instruction).is_some_and(
+            |t| matches!(&t.check, Check::Lift { surface, .. } if surface == "plank_link"),
+        );
+        let moved = match (obs.scene_obs.first(), self.last_scene.first()) {
+            (Some(q), Some(l)) => (q - l).abs(),
+            _ => 0.0,
+        };
+        lifts_from_cabinet && moved > self.tuning.settle_speed && moved < 0.03
+    }
+}
+
 impl Policy for Scripted {
     fn reset(&mut self) {
         self.plan.clear();
@@ -117,6 +137,7 @@ impl Policy for Scripted {
         self.step_in_waypoint = 0;
         self.planned = false;
         self.replans = 0;
+        self.settled = 0;
     }
 
     fn step(&mut self, obs: &Observation<'_>, instruction: &str) -> Action {
@@ -129,6 +150,17 @@ impl Policy for Scripted {
             self.plan.clear();
             self.index = 0;
             self.step_in_waypoint = 0;
+        }
+        if !self.planned
+            && self.settled < self.tuning.max_settle_steps
+            && self.door_settling(obs, instruction)
+        {
+            // Plan on where the door comes to rest: hold the last command meanwhile.
+            self.settled += 1;
+            self.last_scene.clear();
+            self.last_scene.extend_from_slice(obs.scene_obs);
+            let r = quat_from_euler(world.robot.target_euler);
+            return abs(world.robot.target_position, r, world.robot.gripper_action);
         }
         if !self.planned {
             self.planned = true;

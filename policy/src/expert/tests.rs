@@ -571,3 +571,29 @@ fn a_hand_turned_past_minus_a_quarter_turn_lifts_from_the_cabinet_at_minus_pi_ov
     assert!(q7 > 2.5, "the wrist's last joint at {q7} after the push");
     until_done(&mut w, &mut s, "lift_pink_block_slider");
 }
+
+#[test]
+fn a_lift_from_the_cabinet_waits_for_the_coasting_door() {
+    // Chain 123 of the 1000: the door, pushed right, passes the slider check at 0.12 and
+    // coasts on to 0.06, still over part of the left compartment. Planned from where it was,
+    // the push that uncovers the compartment ended short of the handle, and the lift ran out
+    // of steps with the block 2.5 cm up. Planned once the door rests, it is done.
+    let mut w = World::new(&Scene::load("D").unwrap()).unwrap();
+    let state = SymState {
+        led: 0,
+        lightbulb: 1,
+        slider: Slider::Left,
+        drawer: Drawer::Open,
+        red_block: Place::Table,
+        blue_block: Place::SliderLeft,
+        pink_block: Place::Table,
+        grasped: 0,
+    };
+    let (robot, scene) = reset_vectors(&w, &state).unwrap();
+    w.reset_from_obs(&robot, &scene).unwrap();
+    let mut s = Scripted::new();
+    until_done(&mut w, &mut s, "move_slider_right");
+    let door = w.scene_obs()[0];
+    assert!(door > 0.1, "the door passed the check at {door}");
+    until_done(&mut w, &mut s, "lift_blue_block_slider");
+}

@@ -54,6 +54,14 @@ pub struct ExpertTuning {
     /// Fresh plans per subtask after the first one ran out without success (a missed grasp,
     /// a block that slid; default 3).
     pub max_replans: u32,
+    /// A lift from the cabinet waits, before anything is planned, while the door still moves
+    /// faster than this (m per control step; default 0.001): after a slider move the door
+    /// coasts on for several steps (a door let go at 0.12 m came to rest at 0.06), and a
+    /// plan to push it clear of the compartment, made from where it was, pushed where it no
+    /// longer was.
+    pub settle_speed: f32,
+    /// Longest such wait, in control steps (default 15).
+    pub max_settle_steps: u32,
 }
 
 impl Default for ExpertTuning {
@@ -76,6 +84,8 @@ impl Default for ExpertTuning {
             drawer_decel: 0.0013,
             block_decel: 0.005,
             max_replans: 3,
+            settle_speed: 0.001,
+            max_settle_steps: 15,
         }
     }
 }
