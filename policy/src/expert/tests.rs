@@ -13,8 +13,7 @@ use super::*;
 
 /// CALVIN's start state with the given places (door right, drawer as given, lights off).
 fn world(red: Place, blue: Place, pink: Place, drawer: Drawer) -> World {
-    let mut w = World::new(&Scene::load("D").unwrap()).unwrap();
-    let state = SymState {
+    world_at(&SymState {
         led: 0,
         lightbulb: 0,
         slider: Slider::Right,
@@ -23,8 +22,13 @@ fn world(red: Place, blue: Place, pink: Place, drawer: Drawer) -> World {
         blue_block: blue,
         pink_block: pink,
         grasped: 0,
-    };
-    let (robot, scene) = reset_vectors(&w, &state).unwrap();
+    })
+}
+
+/// Scene D reset to CALVIN's start of `state`, as a chain from it starts.
+fn world_at(state: &SymState) -> World {
+    let mut w = World::new(&Scene::load("D").unwrap()).unwrap();
+    let (robot, scene) = reset_vectors(&w, state).unwrap();
     w.reset_from_obs(&robot, &scene).unwrap();
     w
 }
@@ -191,8 +195,7 @@ fn a_turned_block_beside_the_housing_is_gripped_across_its_side() {
     // start yaw for this state), the door on the left. A hand along x cannot straddle it
     // clear of the right housing: its end met the incline 3 cm above the grasp, the fingers
     // closed on the block's top edge and squeezed it out.
-    let mut w = World::new(&Scene::load("D").unwrap()).unwrap();
-    let state = SymState {
+    let mut w = world_at(&SymState {
         led: 1,
         lightbulb: 0,
         slider: Slider::Left,
@@ -201,9 +204,7 @@ fn a_turned_block_beside_the_housing_is_gripped_across_its_side() {
         blue_block: Place::SliderLeft,
         pink_block: Place::SliderRight,
         grasped: 0,
-    };
-    let (robot, scene) = reset_vectors(&w, &state).unwrap();
-    w.reset_from_obs(&robot, &scene).unwrap();
+    });
     let block_yaw = euler_from_quat(w.block_pose(2).rotation)[2];
     let half_pi = std::f32::consts::FRAC_PI_2;
     assert!(
@@ -545,8 +546,7 @@ fn a_hand_turned_past_minus_a_quarter_turn_lifts_from_the_cabinet_at_minus_pi_ov
     // wrist's last joint 0.2 rad from its limit. The short turn to +π/2 ran that joint into its
     // limit and the hand stayed stuck above the cabinet for the rest of the subtask; -π/2 is
     // the same grasp, a small turn away.
-    let mut w = World::new(&Scene::load("D").unwrap()).unwrap();
-    let state = SymState {
+    let mut w = world_at(&SymState {
         led: 0,
         lightbulb: 0,
         slider: Slider::Left,
@@ -555,9 +555,7 @@ fn a_hand_turned_past_minus_a_quarter_turn_lifts_from_the_cabinet_at_minus_pi_ov
         blue_block: Place::SliderLeft,
         pink_block: Place::Table,
         grasped: 0,
-    };
-    let (robot, scene) = reset_vectors(&w, &state).unwrap();
-    w.reset_from_obs(&robot, &scene).unwrap();
+    });
     let mut s = Scripted::new();
     for task in [
         "close_drawer",
@@ -578,8 +576,7 @@ fn a_lift_from_the_cabinet_waits_for_the_coasting_door() {
     // coasts on to 0.06, still over part of the left compartment. Planned from where it was,
     // the push that uncovers the compartment ended short of the handle, and the lift ran out
     // of steps with the block 2.5 cm up. Planned once the door rests, it is done.
-    let mut w = World::new(&Scene::load("D").unwrap()).unwrap();
-    let state = SymState {
+    let mut w = world_at(&SymState {
         led: 0,
         lightbulb: 1,
         slider: Slider::Left,
@@ -588,9 +585,7 @@ fn a_lift_from_the_cabinet_waits_for_the_coasting_door() {
         blue_block: Place::SliderLeft,
         pink_block: Place::Table,
         grasped: 0,
-    };
-    let (robot, scene) = reset_vectors(&w, &state).unwrap();
-    w.reset_from_obs(&robot, &scene).unwrap();
+    });
     let mut s = Scripted::new();
     until_done(&mut w, &mut s, "move_slider_right");
     let door = w.scene_obs()[0];
