@@ -48,6 +48,11 @@ pub struct Robot {
 /// The largest change of any joint in one IK step (rad): BussIK's `MaxAngleDLS`, 45°.
 const IK_MAX_STEP: f32 = std::f32::consts::FRAC_PI_4;
 
+/// The hand's Jacobian over the arm's seven joints (linear rows, then angular).
+type ArmJacobian = na::SMatrix<f32, 6, 7>;
+/// One value per arm joint.
+type ArmVector = na::SVector<f32, 7>;
+
 /// A TCP pose in world coordinates.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TcpPose {
@@ -312,8 +317,11 @@ impl Robot {
             .mass_properties()
             .local_mprops
             .local_com;
+        // rapier fills a Jacobian over all of the multibody's coordinates; the solve uses the
+        // arm's seven columns only (the fingers' are not on the hand's branch), in fixed-size
+        // matrices: a 6 x ndofs product goes through matrixmultiply, whose kernel (and so the
+        // last bits of the solution) depends on the CPU's vector units, and allocates.
         let mut jacobian = Jacobian::zeros(ndofs);
-        let mut pull = DVector::zeros(ndofs);
         let damping2 = c.ik_damping * c.ik_damping;
         for _ in 0..c.ik_max_iterations {
             let hand = mb.forward_kinematics_single_branch(
@@ -322,19 +330,16 @@ impl Robot {
                 Some(self.ik_scratch.as_slice()),
                 Some(&mut jacobian),
             );
-            // Only the arm moves: the branch holds nothing else, but keep the fingers' columns
-            // out whatever the URDF's order.
-            for col in 0..ndofs {
-                if !ids.contains(&col) {
-                    jacobian.column_mut(col).fill(0.0);
-                }
+            let mut arm = ArmJacobian::zeros();
+            for (k, &id) in ids.iter().enumerate() {
+                arm.set_column(k, &jacobian.column(id));
             }
             let tcp = hand * self.body_from_tcp;
             // v_tcp = v_com + ω × r = v_com + [r]ₓᵀ ω, r from the centre of mass to the TCP.
             let r = tcp.translation - hand * local_com;
             let r_cross_tr = na::Matrix3::new(0.0, r.z, -r.y, -r.z, 0.0, r.x, r.y, -r.x, 0.0);
-            let angular = jacobian.fixed_rows::<3>(3).into_owned();
-            let mut linear = jacobian.fixed_rows_mut::<3>(0);
+            let angular = arm.fixed_rows::<3>(3).into_owned();
+            let mut linear = arm.fixed_rows_mut::<3>(0);
             linear += r_cross_tr * angular;
             let lin = position - tcp.translation;
             let residual = lin.length();
@@ -347,20 +352,21 @@ impl Robot {
             };
             let ang = (target * tcp.rotation.inverse()).to_scaled_axis();
             let error = na::Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z);
-            pull.fill(0.0);
-            for (k, &id) in ids.iter().enumerate() {
-                pull[id] = c.ik_rest_gain * (self.rest[k] - (q0[k] + self.ik_scratch[id]));
-            }
+            let pull = ArmVector::from_fn(|k, _| {
+                c.ik_rest_gain * (self.rest[k] - (q0[k] + self.ik_scratch[ids[k]]))
+            });
             // dq = J⁺ e + (I − J⁺J) z = J⁺ (e − J z) + z, with the damped pseudo-inverse
             // J⁺ = Jᵀ (J Jᵀ + λ² I)⁻¹.
-            let jjt = &jacobian * jacobian.transpose() + na::Matrix6::identity() * damping2;
+            let jjt = gram(&arm) + na::Matrix6::identity() * damping2;
             let inv = jjt.try_inverse().unwrap_or_else(na::Matrix6::identity);
-            let mut step = jacobian.transpose() * (inv * (error - &jacobian * &pull)) + &pull;
+            let mut step = arm.transpose() * (inv * (error - arm * pull)) + pull;
             let largest = step.amax();
             if largest > IK_MAX_STEP {
                 step *= IK_MAX_STEP / largest;
             }
-            self.ik_scratch += step;
+            for (k, &id) in ids.iter().enumerate() {
+                self.ik_scratch[id] += step[k];
+            }
             if residual <= c.ik_residual {
                 break;
             }
@@ -463,6 +469,24 @@ impl Robot {
 /// The share of a joint's error pybullet's servo closes over a physics step of `dt`: `gain`
 /// per servo `period`, compounded when the step spans several periods (two updates of 0.1
 /// close 0.1 + 0.9 · 0.1 = 0.19). Exactly `gain` for a step of one period or less.
+/// J Jᵀ, each entry summed over the joints in order with fused multiply-adds: what
+/// matrixmultiply's FMA kernels computed when this product went through nalgebra's dynamic
+/// matrices (on every machine with FMA; `mul_add` rounds the same way everywhere), so the
+/// world did not move when the IK went to fixed sizes.
+///
+/// Entry (r, c) and (c, r) are the same products in the same order, so only one is summed.
+fn gram(j: &ArmJacobian) -> na::Matrix6<f32> {
+    let mut out = na::Matrix6::zeros();
+    for r in 0..6 {
+        for c in r..6 {
+            let sum = (0..7).fold(0.0f32, |acc, k| j[(r, k)].mul_add(j[(c, k)], acc));
+            out[(r, c)] = sum;
+            out[(c, r)] = sum;
+        }
+    }
+    out
+}
+
 fn servo_share(gain: f32, dt: f32, period: f32) -> f32 {
     let periods = (dt / period).round().max(1.0) as u32;
     let (mut share, mut left) = (0.0, 1.0);
@@ -475,7 +499,20 @@ fn servo_share(gain: f32, dt: f32, period: f32) -> f32 {
 
 #[cfg(test)]
 mod tests {
-    use super::servo_share;
+    use super::{gram, servo_share, ArmJacobian};
+
+    #[test]
+    fn the_ik_gram_matrix_is_j_times_j_transpose_and_exactly_symmetric() {
+        let j = ArmJacobian::from_fn(|r, c| ((r * 7 + c) as f32 * 0.37).sin() * 0.8);
+        let g = gram(&j);
+        let reference = j * j.transpose();
+        for r in 0..6 {
+            for c in 0..6 {
+                assert_eq!(g[(r, c)].to_bits(), g[(c, r)].to_bits(), "({r}, {c})");
+                assert!((g[(r, c)] - reference[(r, c)]).abs() < 1e-5, "({r}, {c})");
+            }
+        }
+    }
 
     #[test]
     fn a_step_of_one_servo_period_closes_the_gain_exactly() {
