@@ -30,6 +30,9 @@ for arg in "$@"; do
   esac
 done
 
+# The training run renders with the renderer users have: lavapipe, installed when missing.
+./scripts/setup.sh
+
 target="${CARGO_TARGET_DIR:-$PWD/target}"
 work="$target/pgo"
 sysroot="$(rustc --print sysroot)"
