@@ -43,6 +43,31 @@ pub struct Robot {
     /// The TCP pose before the last physics step: what CALVIN's `robot_obs` reports.
     observed_tcp: TcpPose,
     ik_scratch: DVector,
+    /// The arm joints' limits as the URDF gave them (`None`: unlimited).
+    arm_limits: [Option<[f32; 2]>; 7],
+    /// Whether an arm joint's limit is left out of a physics step that cannot reach it
+    /// (default true). rapier 0.36 builds a limit constraint for every limited joint on every
+    /// solver iteration (an LU solve of the mass matrix each), and inside the limits it is
+    /// inert: its impulse bounds are [0, 0], and its only other effect, clamping the motor's
+    /// target speed to what reaches the limit in one step, does not act either while the
+    /// joint is farther from it than that. So leaving it out while the joint is far from it
+    /// gives the same states bit for bit (`sim/tests/limits.rs` compares) and ~5% fewer
+    /// physics instructions (docs/speed.md).
+    pub far_limits_left_out: bool,
+}
+
+/// How far (rad) an arm joint is taken to be able to move in one physics step, beyond its
+/// speed and the servo's target speed: a margin for what contacts and the motor add within
+/// the step. Past `LIMIT_SPEED_MARGIN · dt + LIMIT_MARGIN` from a limit, the limit cannot act.
+const LIMIT_SPEED_MARGIN: f32 = 2.0;
+/// See [`LIMIT_SPEED_MARGIN`] (rad).
+const LIMIT_MARGIN: f32 = 0.01;
+
+/// Whether a joint at `q` moving at `speed`, its motor asking for `target_speed`, may meet a
+/// limit in `[lo, hi]` within a physics step of `dt`.
+fn limit_in_reach(q: f32, speed: f32, target_speed: f32, [lo, hi]: [f32; 2], dt: f32) -> bool {
+    let reach = (speed.abs() + target_speed.abs() + LIMIT_SPEED_MARGIN) * dt + LIMIT_MARGIN;
+    q - reach <= lo || q + reach >= hi
 }
 
 /// The largest change of any joint in one IK step (rad): BussIK's `MaxAngleDLS`, 45°.
@@ -152,6 +177,18 @@ impl Robot {
                 rotation: Rotation::IDENTITY,
             },
             ik_scratch: DVector::zeros(ndofs),
+            arm_limits: arm.map(|h| {
+                let (mb, link) = world.multibody_joints.get(h).expect("arm joint");
+                let joint = mb.link(link).expect("arm link").joint();
+                let axis = joints::joint_axis(joint);
+                let limit = joint.data.limits[axis as usize];
+                joint
+                    .data
+                    .limit_axes
+                    .contains(JointAxesMask::from(axis))
+                    .then_some([limit.min, limit.max])
+            }),
+            far_limits_left_out: true,
         };
         // Finger 2 only follows; its own motor stays off.
         for (i, h) in robot.fingers.iter().enumerate() {
@@ -414,6 +451,7 @@ impl Robot {
             data.set_motor_velocity(axis, speed, c.arm_damping);
             data.set_motor_max_force(axis, c.arm_max_force);
         }
+        self.gate_arm_limits(world, dt);
         // Opening fingers run pybullet's velocity servo itself (`gain · error / dt`, capped,
         // at most the small opening force), as the arm does: on the stiff spring below they
         // carried their momentum on past the servo's speed and opened 7 mm ahead of CALVIN's
@@ -485,6 +523,25 @@ fn gram(j: &ArmJacobian) -> na::Matrix6<f32> {
         }
     }
     out
+}
+
+impl Robot {
+    /// Leaves each arm joint's limit out of the coming physics step when it cannot act in it
+    /// (see [`Robot::far_limits_left_out`]), and puts it back otherwise.
+    fn gate_arm_limits(&self, world: &mut PhysicsWorld, dt: f32) {
+        for (h, limits) in self.arm.iter().zip(self.arm_limits) {
+            let Some(limits) = limits else { continue };
+            let (mb, link) = world.multibody_joints.get(*h).expect("arm joint");
+            let l = mb.link(link).expect("arm link");
+            let speed = mb.generalized_velocity()[l.assembly_id()];
+            let q = joints::position(&world.multibody_joints, *h);
+            let (data, axis) = joints::data_mut(&mut world.multibody_joints, *h);
+            let target_speed = data.motors[axis as usize].target_vel;
+            let needed =
+                !self.far_limits_left_out || limit_in_reach(q, speed, target_speed, limits, dt);
+            data.limit_axes.set(JointAxesMask::from(axis), needed);
+        }
+    }
 }
 
 fn servo_share(gain: f32, dt: f32, period: f32) -> f32 {
