@@ -51,8 +51,9 @@ pub struct Robot {
     /// inert: its impulse bounds are [0, 0], and its only other effect, clamping the motor's
     /// target speed to what reaches the limit in one step, does not act either while the
     /// joint is farther from it than that. So leaving it out while the joint is far from it
-    /// gives the same states bit for bit (`sim/tests/limits.rs` compares) and ~5% fewer
-    /// physics instructions (docs/speed.md).
+    /// gives the same states bit for bit, as long as no joint gains more than the margin
+    /// below within one physics step (`sim/tests/limits.rs` compares; the 1000 expert chains
+    /// are unchanged), and ~5% fewer physics instructions (docs/speed.md).
     pub far_limits_left_out: bool,
 }
 
