@@ -4,6 +4,8 @@
 # of issue #17 as a ratio the machine's speed cancels out of. Sets CALVIN up first
 # (scripts/calvin-setup.sh) and builds the release CLI. About 2 minutes a round.
 # Usage: scripts/speed-vs-calvin.sh [ROUNDS (default 2)] [more speed_vs_calvin.py options]
+# The release build is always timed; `--playtable BIN` times BIN beside it in the same rounds
+# (e.g. scripts/build-pgo.sh's target/dist/playtable).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 rounds="${1:-2}"

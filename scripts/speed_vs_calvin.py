@@ -19,6 +19,11 @@ CLI sets it) and llvmpipe's threads share the one core CALVIN is pinned to.
 With `--worlds K` playtable steps K worlds in lockstep and renders all their cameras in one
 submission (issue #17's "many worlds per worker"); its figure is then per world-step.
 
+`--playtable` may be given more than once (say the release build and `scripts/build-pgo.sh`'s):
+each round then runs every binary between the same two CALVIN runs, in turn first and last from
+one round to the next, so the builds are compared with each other at the same minute as well
+as with CALVIN, and a summary line is printed per binary.
+
 Prints, per round and core, CALVIN's mean ms per step and the mean of playtable's runs' means,
 for the step with both cameras and for the control step without them (playtable's: IK, four
 physics steps, observation vectors and a task check; CALVIN's: its IK, eight physics steps and
@@ -78,12 +83,12 @@ def calvin_run(args, core, cameras):
     return json.loads(lines[-1])["mean_ms"]
 
 
-def playtable_runs(args, core):
+def playtable_runs(args, binary, core):
     runs = []
     for _ in range(args.playtable_runs):
         r = subprocess.run(
             [
-                "taskset", "-c", str(core), args.playtable, "bench", "--render", "--steps", "800",
+                "taskset", "-c", str(core), binary, "bench", "--render", "--steps", "800",
                 "--worlds", str(args.worlds),
             ],
             capture_output=True,
@@ -99,7 +104,10 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calvin-env", required=True, help="checkout of mees/calvin_env at 797142c")
     ap.add_argument("--calvin-python", required=True, help="a Python with pybullet 3.2.7 and calvin_env's requirements")
-    ap.add_argument("--playtable", default=str(ROOT / "target" / "release" / "playtable"))
+    ap.add_argument(
+        "--playtable", action="append",
+        help="a playtable binary (default target/release/playtable); repeat to compare builds",
+    )
     ap.add_argument("--rounds", type=int, default=2, help="rounds of both core orders")
     ap.add_argument("--calvin-steps", type=int, default=150)
     ap.add_argument("--playtable-runs", type=int, default=3, help="bench runs per round and core")
@@ -112,62 +120,77 @@ def main():
     for name in ("rounds", "calvin_steps", "playtable_runs", "worlds"):
         if getattr(args, name) < 1:
             sys.exit(f"speed_vs_calvin: --{name.replace('_', '-')} must be at least 1")
-    if not Path(args.playtable).exists():
-        sys.exit(f"speed_vs_calvin: {args.playtable} not found (cargo build --release)")
+    binaries = list(dict.fromkeys(args.playtable or [str(ROOT / "target" / "release" / "playtable")]))
+    for b in binaries:
+        if not Path(b).exists():
+            sys.exit(f"speed_vs_calvin: {b} not found (cargo build --release)")
+    label = len(binaries) > 1
 
     results = []
     for r in range(args.rounds):
+        # Each binary in turn first and last, so a drift within the round evens out.
+        order = binaries if r % 2 == 0 else binaries[::-1]
         for core in (1, 0):
             # CALVIN, then playtable, then CALVIN again, each alone on the machine: within a
             # minute or two, so the machine's speed is about the same for both (it drifts by
             # ~10% from one minute to the next), and neither slows the other down (run at once
             # on the two cores, playtable's step takes ~20% longer: shared cache).
             before = calvin_run(args, core, "static_and_gripper")
-            runs = playtable_runs(args, core)
+            runs = {b: playtable_runs(args, b, core) for b in order}
             after = calvin_run(args, core, "static_and_gripper")
             c_cam = (before + after) / 2
             c_ctl = calvin_run(args, core, "no_cameras")
-            p_ctl = statistics.fmean(c for c, _ in runs)
-            p_cam = statistics.fmean(s for _, s in runs)
-            row = {
-                "round": r + 1,
-                "core": core,
-                "playtable_worlds": args.worlds,
-                "calvin_step_with_cameras_ms": c_cam,
-                "calvin_step_with_cameras_before_after_ms": [before, after],
-                "playtable_step_with_cameras_ms": p_cam,
-                "playtable_runs": len(runs),
-                "ratio_with_cameras": c_cam / p_cam,
-                "calvin_control_step_ms": c_ctl,
-                "playtable_control_step_ms": p_ctl,
-                "ratio_control": c_ctl / p_ctl,
-            }
-            results.append(row)
-            if not args.json:
-                print(
-                    f"round {row['round']}, core {core}: with both cameras CALVIN {c_cam:.1f} ms, "
-                    f"playtable {p_cam:.3f} ms (mean of {len(runs)} runs) = "
-                    f"{row['ratio_with_cameras']:.0f}x; control step CALVIN {c_ctl:.2f} ms, "
-                    f"playtable {p_ctl:.3f} ms = {row['ratio_control']:.1f}x",
-                    flush=True,
-                )
-    cam = [r["ratio_with_cameras"] for r in results]
-    ctl = [r["ratio_control"] for r in results]
-    summary = {
-        "rounds": results,
-        "ratio_with_cameras_min": min(cam),
-        "ratio_with_cameras_mean": statistics.fmean(cam),
-        "ratio_control_min": min(ctl),
-        "ratio_control_mean": statistics.fmean(ctl),
-    }
+            for b in binaries:
+                p_ctl = statistics.fmean(c for c, _ in runs[b])
+                p_cam = statistics.fmean(s for _, s in runs[b])
+                row = {
+                    "round": r + 1,
+                    "core": core,
+                    "playtable": b,
+                    "playtable_worlds": args.worlds,
+                    "calvin_step_with_cameras_ms": c_cam,
+                    "calvin_step_with_cameras_before_after_ms": [before, after],
+                    "playtable_step_with_cameras_ms": p_cam,
+                    "playtable_runs": len(runs[b]),
+                    "ratio_with_cameras": c_cam / p_cam,
+                    "calvin_control_step_ms": c_ctl,
+                    "playtable_control_step_ms": p_ctl,
+                    "ratio_control": c_ctl / p_ctl,
+                }
+                results.append(row)
+                if not args.json:
+                    name = f" ({b})" if label else ""
+                    print(
+                        f"round {row['round']}, core {core}: with both cameras CALVIN "
+                        f"{c_cam:.1f} ms, playtable{name} {p_cam:.3f} ms (mean of {len(runs[b])} "
+                        f"runs) = {row['ratio_with_cameras']:.0f}x; control step CALVIN "
+                        f"{c_ctl:.2f} ms, playtable {p_ctl:.3f} ms = {row['ratio_control']:.1f}x",
+                        flush=True,
+                    )
+    summaries = []
+    for b in binaries:
+        mine = [r for r in results if r["playtable"] == b]
+        cam = [r["ratio_with_cameras"] for r in mine]
+        ctl = [r["ratio_control"] for r in mine]
+        summaries.append({
+            "playtable": b,
+            "ratio_with_cameras_min": min(cam),
+            "ratio_with_cameras_mean": statistics.fmean(cam),
+            "ratio_control_min": min(ctl),
+            "ratio_control_mean": statistics.fmean(ctl),
+        })
     if args.json:
-        print(json.dumps(summary, indent=1))
+        # One binary: its summary's keys at the top level, as before more than one was allowed.
+        top = {k: v for k, v in summaries[0].items() if k != "playtable"} if not label else {}
+        print(json.dumps({"rounds": results, **top, "binaries": summaries}, indent=1))
     else:
-        print(
-            f"step with both cameras: playtable is {summary['ratio_with_cameras_mean']:.0f}x CALVIN "
-            f"(lowest {summary['ratio_with_cameras_min']:.0f}x); control step "
-            f"{summary['ratio_control_mean']:.1f}x (lowest {summary['ratio_control_min']:.1f}x)"
-        )
+        for s in summaries:
+            name = f" ({s['playtable']})" if label else ""
+            print(
+                f"step with both cameras: playtable{name} is {s['ratio_with_cameras_mean']:.0f}x "
+                f"CALVIN (lowest {s['ratio_with_cameras_min']:.0f}x); control step "
+                f"{s['ratio_control_mean']:.1f}x (lowest {s['ratio_control_min']:.1f}x)"
+            )
     return 0
 
 
