@@ -17,7 +17,8 @@
 # not reorder or fuse floating-point operations, and rapier runs with enhanced-determinism);
 # step 4 is there to show it, not to hope it. docs/speed.md, "A profile-guided build", has what
 # it measured.
-# (`-Ctarget-cpu=native` on top was measured slower on a Zen 5 machine, docs/speed.md.)
+# (`-Ctarget-cpu=native` on top was measured slower on a Zen 5 machine, and x86-64-v3 no faster
+# there for 5% fewer instructions: docs/speed.md. RUSTFLAGS set by the caller apply to both builds.)
 # Usage: scripts/build-pgo.sh [--skip-check]
 set -euo pipefail
 cd "$(dirname "$0")/.."
