@@ -24,7 +24,8 @@ each round then runs every binary between the same two CALVIN runs, in turn firs
 one round to the next, so the builds are compared with each other at the same minute as well
 as with CALVIN, and a summary line is printed per binary.
 
-Prints, per round and core, CALVIN's mean ms per step and the mean of playtable's runs' means,
+Prints, per round and core (with the time it started: the ratio moves with the machine's
+hour), CALVIN's mean ms per step and the mean of playtable's runs' means,
 for the step with both cameras and for the control step without them (playtable's: IK, four
 physics steps, observation vectors and a task check; CALVIN's: its IK, eight physics steps and
 its observation), and the ratios. `scripts/speed-vs-calvin.sh` makes CALVIN's Python and
@@ -39,6 +40,7 @@ import re
 import statistics
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -135,6 +137,8 @@ def main():
             # minute or two, so the machine's speed is about the same for both (it drifts by
             # ~10% from one minute to the next), and neither slows the other down (run at once
             # on the two cores, playtable's step takes ~20% longer: shared cache).
+            # The ratio moves with the hour (docs/speed.md), so each round says when it ran.
+            at = time.strftime("%Y-%m-%d %H:%M:%S %Z")
             before = calvin_run(args, core, "static_and_gripper")
             runs = {b: playtable_runs(args, b, core) for b in order}
             after = calvin_run(args, core, "static_and_gripper")
@@ -146,6 +150,7 @@ def main():
                 row = {
                     "round": r + 1,
                     "core": core,
+                    "started": at,
                     "playtable": b,
                     "playtable_worlds": args.worlds,
                     "calvin_step_with_cameras_ms": c_cam,
@@ -161,7 +166,7 @@ def main():
                 if not args.json:
                     name = f" ({b})" if label else ""
                     print(
-                        f"round {row['round']}, core {core}: with both cameras CALVIN "
+                        f"round {row['round']}, core {core} ({at}): with both cameras CALVIN "
                         f"{c_cam:.1f} ms, playtable{name} {p_cam:.3f} ms (mean of {len(runs[b])} "
                         f"runs) = {row['ratio_with_cameras']:.0f}x; control step CALVIN "
                         f"{c_ctl:.2f} ms, playtable {p_ctl:.3f} ms = {row['ratio_control']:.1f}x",
