@@ -675,6 +675,14 @@ impl Renderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("frame"),
             });
+        // Every camera's kept backgrounds first, then every camera's pass, then every
+        // readback: wgpu records each render pass into command buffers of its own (the pass's
+        // and one for its barriers before it) and the copies between passes into another,
+        // and lavapipe pays for each command buffer (it resets its whole state for each, ~120 K
+        // instructions, docs/speed.md). Grouped so, the copies of all cameras share two
+        // command buffers instead of one between every two passes. The cameras' targets,
+        // backgrounds and readback regions are their own, so each camera's commands keep
+        // their order and the results are the same.
         // Per camera, the first layer its last pass draws (the ones before it come from a kept
         // background).
         let mut firsts = Vec::with_capacity(slots.len());
@@ -684,13 +692,6 @@ impl Renderer {
             let t = &self.targets[slot];
             let uniform = &self.uniforms[slot].1;
             let d = &draws[slot];
-            let target = Attachments {
-                color: &t.color_view,
-                depth: &t.depth_view,
-                z: &t.z_view,
-                keep_z: false,
-                load: false,
-            };
             let (first, stamp) =
                 self.encode_backgrounds(&mut encoder, t, plans[slot], &d.layers, uniform, c.far);
             firsts.push(first);
@@ -708,12 +709,24 @@ impl Renderer {
                     ),
                 }
             }));
+        }
+        for (slot, (_, c)) in slots.iter().enumerate() {
+            let t = &self.targets[slot];
             let target = Attachments {
-                load: first > 0,
-                ..target
+                color: &t.color_view,
+                depth: &t.depth_view,
+                z: &t.z_view,
+                keep_z: false,
+                load: firsts[slot] > 0,
             };
-            let rest: Vec<&[Draw]> = d.layers[first..].iter().map(Vec::as_slice).collect();
-            self.encode_pass(&mut encoder, &target, uniform, c.far, &rest);
+            let rest: Vec<&[Draw]> = draws[slot].layers[firsts[slot]..]
+                .iter()
+                .map(Vec::as_slice)
+                .collect();
+            self.encode_pass(&mut encoder, &target, &self.uniforms[slot].1, c.far, &rest);
+        }
+        for slot in 0..slots.len() {
+            let t = &self.targets[slot];
             // What to read back: all of it, or over the same kept image with last frame's
             // pixels still in the buffer, only where the two frames may differ.
             let here = (offsets[slot], self.readbacks_made);
