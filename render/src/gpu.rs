@@ -113,6 +113,23 @@ struct Holds {
     dirty: Option<Rect>,
 }
 
+/// The staging belt's buffer size: a frame's instances (112 bytes each) and uniforms fit one
+/// for a few dozen worlds; a larger upload gets a buffer of its own size.
+const STAGING_CHUNK: u64 = 256 * 1024;
+
+/// Records copying `bytes` to the start of `target` through `belt`.
+fn stage(
+    belt: &mut wgpu::util::StagingBelt,
+    encoder: &mut wgpu::CommandEncoder,
+    target: &wgpu::Buffer,
+    bytes: &[u8],
+) {
+    if let Some(size) = wgpu::BufferSize::new(bytes.len() as u64) {
+        belt.write_buffer(encoder, target, 0, size)
+            .copy_from_slice(bytes);
+    }
+}
+
 /// Pixels `x0..x1` by `y0..y1`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Rect {
@@ -182,6 +199,9 @@ pub struct Renderer {
     /// of the readback buffer move and overlap what others left there.
     read_layout: Vec<(u32, u32)>,
     instances: Option<(wgpu::Buffer, usize)>,
+    /// Mapped buffers each frame's instances and camera uniforms are written into and copied
+    /// from, in the frame's command buffer.
+    belt: wgpu::util::StagingBelt,
     identity: AdapterIdentity,
     lighting: Lighting,
     timings: RenderStats,
@@ -349,6 +369,7 @@ impl Renderer {
             })
         };
         let pipelines = [pipeline_for(0.0), pipeline_for(1.0), pipeline_for(2.0)];
+        let belt = wgpu::util::StagingBelt::new(device.clone(), STAGING_CHUNK);
         let mut r = Renderer {
             device,
             queue,
@@ -366,6 +387,7 @@ impl Renderer {
             readbacks_made: 0,
             read_layout: Vec::new(),
             instances: None,
+            belt,
             identity,
             lighting: Lighting::default(),
             timings: RenderStats::default(),
@@ -614,9 +636,22 @@ impl Renderer {
             });
             self.instances = Some((buf, needed.next_power_of_two()));
         }
+        // Uploads go through the staging belt into the frame's own command buffer: with
+        // `Queue::write_buffer` wgpu submits them in a command buffer of their own, and each
+        // costs lavapipe a reset of its state (see the passes below).
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("frame"),
+            });
         if !flat.is_empty() {
             let (buf, _) = self.instances.as_ref().expect("allocated above");
-            self.queue.write_buffer(buf, 0, bytemuck::cast_slice(&flat));
+            stage(
+                &mut self.belt,
+                &mut encoder,
+                buf,
+                bytemuck::cast_slice(&flat),
+            );
         }
         let prepared = Instant::now();
 
@@ -641,8 +676,12 @@ impl Renderer {
                 light: [toward.x, toward.y, toward.z, l.ambient],
                 _pad: [0.0; 28],
             };
-            self.queue
-                .write_buffer(&self.uniforms[slot].0, 0, bytemuck::bytes_of(&u));
+            stage(
+                &mut self.belt,
+                &mut encoder,
+                &self.uniforms[slot].0,
+                bytemuck::bytes_of(&u),
+            );
             view_projs.push(Mat4::from_cols_array(&u.view_proj));
             let t = &mut self.targets[slot];
             let size = (t.width, t.height);
@@ -670,11 +709,6 @@ impl Renderer {
         self.readback_of(size.max(4));
         let readback = self.readback.as_ref().expect("allocated above");
 
-        let mut encoder = self
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("frame"),
-            });
         // Every camera's kept backgrounds first, then every camera's pass, then every
         // readback: wgpu records each render pass into command buffers of its own (the pass's
         // and one for its barriers before it) and the copies between passes into another,
@@ -780,9 +814,13 @@ impl Renderer {
             t.holds = h;
             t.read_at = Some(at);
         }
+        self.belt.finish();
         let command = encoder.finish();
         let encoded = Instant::now();
         self.queue.submit([command]);
+        // The belt's buffers are mapped again once this submission is done (during the wait
+        // below), for the next frame.
+        self.belt.recall();
         let submitted = Instant::now();
         let (tx, rx) = mpsc::channel();
         readback
