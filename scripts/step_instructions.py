@@ -4,6 +4,7 @@ bench`'s wall-clock stage table (issue #17).
 
     python3 scripts/step_instructions.py [--playtable target/release/playtable] [--scene D]
                                          [--steps 60,180] [--top 12] [--json]
+                                         [--calvin [--calvin-steps 20,60]]
 
 Runs `playtable bench` (control steps: a step, the observation vectors and a task check) and
 `playtable bench --render` (those, then the same steps again, each followed by rendering both
@@ -19,6 +20,14 @@ change on a machine whose speed varies from hour to hour. They do not see cache 
 kernel (page faults), and valgrind counts each round of a `rep` string instruction, which
 overstates memset and memcpy: confirm a win on the wall clock too (`playtable bench`, two
 binaries side by side on pinned cores).
+
+`--calvin` counts CALVIN's own `env.step()` with both cameras the same way (scene D, static
+200x200 and gripper 84x84 through pybullet's EGL renderer on Mesa's llvmpipe, as
+`scripts/calvin_speed.py` times it; two step counts, default 20,60, subtracted) and prints the
+ratio of the two steps' instructions: a "times CALVIN" that, unlike `speed-vs-calvin.sh`'s
+wall-clock ratio, does not move with the hour. It is not the wall-clock ratio: the two run
+different code (Python, pybullet's C++, llvmpipe's GL driver) at different instructions per
+cycle. It sets CALVIN up first (`scripts/calvin-setup.sh`) and takes about 15 minutes more.
 
 Needs valgrind, and installs it through `scripts/setup.sh --profiling` when it is missing.
 The defaults take about a minute on 2 cores. The long run is at most 300 steps: `bench`
@@ -80,6 +89,46 @@ def run_callgrind(playtable, scene, steps, render, out):
         sys.exit(f"step_instructions: {' '.join(cmd)} failed:\n{r.stderr[-2000:]}")
 
 
+def run_calvin_callgrind(python, calvin_env, steps, out):
+    """CALVIN's `env.step()` with both cameras, `steps` of them after its ten untimed ones."""
+    cmd = [
+        "valgrind",
+        "--tool=callgrind",
+        "--smc-check=all",  # Mesa writes the code it then runs, here too.
+        f"--callgrind-out-file={out}",
+        python,
+        str(ROOT / "scripts" / "calvin_speed.py"),
+        "--calvin-env",
+        calvin_env,
+        "--cameras",
+        "static_and_gripper",
+        "--steps",
+        str(steps),
+        "--json",
+    ]
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(Path(calvin_env).resolve()) + os.pathsep + env.get("PYTHONPATH", "")
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    if r.returncode != 0:
+        sys.exit(f"step_instructions: {' '.join(cmd)} failed:\n{r.stderr[-2000:]}")
+
+
+def total_instructions(path):
+    """The whole run's instructions, every thread's, from callgrind's summary line."""
+    for line in Path(path).read_text(errors="replace").splitlines():
+        if line.startswith(("summary:", "totals:")):
+            return int(line.split()[1])
+    sys.exit(f"step_instructions: no totals in {path}")
+
+
+def two_counts(text, what):
+    try:
+        short, long = (int(s) for s in text.split(","))
+    except ValueError:
+        sys.exit(f"step_instructions: {what} takes two numbers, short,long; got {text!r}")
+    return short, long
+
+
 def self_costs(path):
     """Exclusive instructions per (function, object) from callgrind_annotate."""
     r = subprocess.run(
@@ -124,6 +173,12 @@ def main():
     ap.add_argument("--steps", default="60,180", help="the two step counts, short,long")
     ap.add_argument("--top", type=int, default=12, help="functions to list")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument(
+        "--calvin",
+        action="store_true",
+        help="count CALVIN's env.step() with both cameras too, and print the ratio (scene D)",
+    )
+    ap.add_argument("--calvin-steps", default="20,60", help="CALVIN's two step counts, short,long")
     a = ap.parse_args()
     if not (shutil.which("valgrind") and shutil.which("callgrind_annotate")):
         subprocess.run(["bash", str(ROOT / "scripts" / "setup.sh"), "--profiling"], check=True)
@@ -132,19 +187,43 @@ def main():
     playtable = Path(a.playtable)
     if not playtable.is_file():
         sys.exit(f"step_instructions: no binary at {playtable}; `cargo build --release` first")
-    try:
-        short, long = (int(s) for s in a.steps.split(","))
-    except ValueError:
-        sys.exit(f"step_instructions: --steps takes two numbers, short,long; got {a.steps!r}")
+    short, long = two_counts(a.steps, "--steps")
     if not 0 < short < long <= 300:
         sys.exit(f"step_instructions: --steps needs 0 < short < long <= 300; got {a.steps!r}")
+    calvin = None
+    if a.calvin:
+        if a.scene != "D":
+            sys.exit("step_instructions: --calvin compares scene D, CALVIN's; leave --scene out")
+        c_short, c_long = two_counts(a.calvin_steps, "--calvin-steps")
+        # calvin_speed.py starts its 300-action stream over past that: keep to one pass.
+        if not 0 < c_short < c_long <= 290:
+            sys.exit(f"step_instructions: --calvin-steps needs 0 < short < long <= 290; got {a.calvin_steps!r}")
+        setup = subprocess.run(
+            ["bash", str(ROOT / "scripts" / "calvin-setup.sh")],
+            capture_output=True,
+            text=True,
+        )
+        if setup.returncode != 0:
+            sys.exit(f"step_instructions: scripts/calvin-setup.sh failed:\n{setup.stderr[-2000:]}")
+        calvin = setup.stdout.split()[-2:]
 
     with tempfile.TemporaryDirectory() as tmp:
         runs = [(render, n) for render in (False, True) for n in (short, long)]
         outs = {r: Path(tmp) / f"cg.{int(r[0])}.{r[1]}" for r in runs}
+        jobs = [lambda r=r: run_callgrind(playtable, a.scene, r[1], r[0], outs[r]) for r in runs]
+        if calvin:
+            c_outs = {n: Path(tmp) / f"cg.calvin.{n}" for n in (c_short, c_long)}
+            # The long CALVIN run first: it is the longest of all.
+            jobs = [
+                lambda n=n: run_calvin_callgrind(calvin[0], calvin[1], n, c_outs[n])
+                for n in (c_long, c_short)
+            ] + jobs
         with ThreadPoolExecutor(max_workers=2) as pool:
-            list(pool.map(lambda r: run_callgrind(playtable, a.scene, r[1], r[0], outs[r]), runs))
+            list(pool.map(lambda job: job(), jobs))
         costs = {r: self_costs(outs[r]) for r in runs}
+        if calvin:
+            c_totals = {n: total_instructions(c_outs[n]) for n in c_outs}
+            calvin_step = (c_totals[c_long] - c_totals[c_short]) / (c_long - c_short)
 
     control = per_step(costs[(False, short)], costs[(False, long)], long - short)
     both = per_step(costs[(True, short)], costs[(True, long)], long - short)
@@ -176,6 +255,15 @@ def main():
                     "step_with_cameras": parts_cameras,
                     "top_control": [[n, o, v] for (n, o), v in top_control],
                     "top_cameras": [[n, o, v] for (n, o), v in top],
+                    **(
+                        {
+                            "calvin_steps": [c_short, c_long],
+                            "calvin_step_with_cameras": calvin_step,
+                            "calvin_over_playtable": calvin_step / sum(parts_cameras.values()),
+                        }
+                        if calvin
+                        else {}
+                    ),
                 },
                 indent=1,
             )
@@ -198,6 +286,13 @@ def main():
         for (name, obj), v in rows:
             where = f"  [{Path(obj).name}]" if obj else ""
             print(f"  {v / 1e3:9.1f} K  {name[:110]}{where}")
+    if calvin:
+        print()
+        print(
+            f"CALVIN's env.step() with both cameras: {calvin_step / 1e6:.1f} M instructions a step "
+            f"(calvin_speed.py runs of {c_short} and {c_long} steps subtracted), "
+            f"{calvin_step / total_r:.1f}x playtable's step with both cameras"
+        )
 
 
 if __name__ == "__main__":
