@@ -63,6 +63,11 @@ OBJECTS = [
 ]
 JIT = "code compiled by Mesa at run time (shaders, setup)"
 
+# The two runs of a count are subtracted, so each must compile the same shaders: with Mesa's
+# on-disk shader cache (lavapipe has one in Mesa 25), runs started together compile different
+# amounts and the difference came out 4 M instructions a step off (docs/speed.md).
+NO_SHADER_CACHE = {"MESA_SHADER_CACHE_DISABLE": "true"}
+
 LINE = re.compile(r"^\s*([\d,]+) \([^)]*\)\s+(\S.*?)(?:\s+\[(.*)\])?\s*$")
 
 
@@ -84,6 +89,7 @@ def run_callgrind(playtable, scene, steps, render, out):
     env = dict(os.environ)
     # As the CLI sets it: Mesa rasterizes in the calling thread.
     env.setdefault("LP_NUM_THREADS", "0")
+    env.update(NO_SHADER_CACHE)
     r = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if r.returncode != 0:
         sys.exit(f"step_instructions: {' '.join(cmd)} failed:\n{r.stderr[-2000:]}")
@@ -108,6 +114,7 @@ def run_calvin_callgrind(python, calvin_env, steps, out):
     ]
     env = dict(os.environ)
     env["PYTHONPATH"] = str(Path(calvin_env).resolve()) + os.pathsep + env.get("PYTHONPATH", "")
+    env.update(NO_SHADER_CACHE)
     r = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if r.returncode != 0:
         sys.exit(f"step_instructions: {' '.join(cmd)} failed:\n{r.stderr[-2000:]}")
