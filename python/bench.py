@@ -8,8 +8,10 @@ with `--render always` gets them too and ignores them). The difference is the bi
 
 With ``--vector N``: ``playtable.VectorEnv(N)`` stepped from Python (both cameras, bench's
 worlds and actions, batched observations, every task judged for ``info["completed"]``) against ``playtable
-bench --render --worlds N`` (the same stepping and one-submission rendering in Rust, no task
-judged), in ms per world-step on one thread, the two alternating ``--repeat`` times.
+bench --render --worlds N`` (the same stepping and one-submission rendering in Rust, then the
+observation vectors, the stability check, a contact snapshot and one task judged), in ms per
+world-step on one thread, the two alternating ``--repeat`` times. The middle column does
+bench's work through the binding, judging every task from the snapshot where bench judges one.
 """
 
 import argparse
@@ -67,13 +69,14 @@ def vector(n, steps, binary, repeat):
         return (time.perf_counter() - t) * 1e3 / (steps * n)
 
     def binding():
-        # What `bench` does, through the binding: step every world, then render every camera
-        # and hand the batched images and state vectors to Python (no task judged).
+        # What `bench` does, through the binding: step every world and judge it from a
+        # contact snapshot (every task, where bench judges one), then render every camera and
+        # hand the batched images and state vectors to Python.
         reset()
-        vec, all_stepped = env._vec, [True] * n
+        vec, all_stepped, tasks = env._vec, [True] * n, ["open_drawer"] * n
         t = time.perf_counter()
         for a in actions:
-            vec.step("cartesian_rel", a, all_stepped)
+            vec.step("cartesian_rel", a, all_stepped, tasks)
             vec.robot_obs(), vec.scene_obs(), vec.images()
         return (time.perf_counter() - t) * 1e3 / (steps * n)
 

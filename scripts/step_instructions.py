@@ -8,7 +8,8 @@ bench`'s wall-clock stage table (issue #17).
 
 Runs `playtable bench` (control steps: a step, the observation vectors and a task check) and
 `playtable bench --render` (those, then the same steps again, each followed by rendering both
-cameras and reading them back) under valgrind's callgrind at two step counts each, four runs
+cameras and reading them back, then the observation vectors, the stability check, a contact
+snapshot and a task check: what CALVIN's `env.step()` returns, its observation and its info) under valgrind's callgrind at two step counts each, four runs
 two at a time, and subtracts the short runs from the long ones, so start-up (device creation,
 shader compilation, scene loading) cancels out. What is left, divided by the difference in
 steps, is the cost of one control step and of one step with both cameras, per part of the
@@ -235,7 +236,8 @@ def main():
     control = per_step(costs[(False, short)], costs[(False, long)], long - short)
     both = per_step(costs[(True, short)], costs[(True, long)], long - short)
     # `bench --render` first runs `bench`'s control steps, then the same steps again with both
-    # cameras rendered after each (and no task check): the difference is one such step.
+    # cameras rendered after each, and the observations, stability check, contacts and task
+    # check after that: the difference is one such step.
     cameras = {k: both.get(k, 0) - control.get(k, 0) for k in set(both) | set(control)}
 
     def by_part(costs_):
@@ -279,7 +281,7 @@ def main():
     total_c, total_r = sum(parts_control.values()), sum(parts_cameras.values())
     print(f"scene {a.scene}: instructions per step, bench runs of {short} and {long} steps subtracted")
     print()
-    print("| part | control step (bench: step, observation, task check) | step with both cameras (no task check) |")
+    print("| part | control step (bench: step, observation, task check) | step with both cameras (and observations, contacts, task check) |")
     print("|---|---|---|")
     for p in labels:
         c, r = parts_control.get(p, 0), parts_cameras.get(p, 0)

@@ -513,6 +513,7 @@ fn bench_prints_a_table_per_stage_and_per_number_of_worlds() {
         "| physics substeps (rapier) |",
         "| task check (snapshot + open_drawer) |",
         "| render: rasterize + map (wait) |",
+        "| observations, contacts, task check |",
         "| **step + both cameras** |",
         "K = 2 world(s) per submission",
         "| worlds per submission | ms per world-step |",

@@ -1,7 +1,10 @@
 //! `playtable bench`: where a control step's time goes, stage by stage: the controller, the
 //! physics, the observation vectors and a task check; with `--render`, building the camera
 //! views, preparing, encoding, submitting, rasterizing and reading back both cameras, for K
-//! worlds rendered in one submission; with `--record`, writing the recording.
+//! worlds rendered in one submission, then what else an evaluation's step pays (the
+//! stability check, the observation vectors, a contact snapshot and a task check: what
+//! CALVIN's `env.step()` returns, so that the two steps compare); with `--record`, writing
+//! the recording.
 
 use std::time::{Duration, Instant};
 
@@ -9,7 +12,7 @@ use anyhow::{bail, Context, Result};
 use playtable::env::render_worlds;
 use playtable::record::{Recorder, RecordingMeta, Start};
 use playtable::render::{RenderStats, Renderer};
-use playtable::sim::{Action, Scene, StepTimings, TaskTable, World};
+use playtable::sim::{Action, Scene, Snapshot, StabilityLimits, StepTimings, TaskTable, World};
 
 use super::start::load_scene;
 
@@ -154,7 +157,8 @@ fn bench_control(scene: &Scene, steps: usize) -> Result<()> {
 }
 
 /// Times `steps` lockstep steps of `k` worlds, each step followed by one submission that
-/// renders every world's cameras and reads them back.
+/// renders every world's cameras and reads them back, then by each world's stability check,
+/// observation vectors, contact snapshot and task check.
 fn bench_render(
     scene: &Scene,
     steps: usize,
@@ -169,8 +173,15 @@ fn bench_render(
             Ok(world)
         })
         .collect::<Result<Vec<World>>>()?;
-    let [mut stepping, mut views, mut prepare, mut encode, mut submit, mut wait, mut copy, mut record, mut total] =
+    let table = TaskTable::bundled();
+    let task = table
+        .get("open_drawer")
+        .context("the task table has no open_drawer")?;
+    let starts: Vec<Snapshot> = worlds.iter().map(World::snapshot).collect();
+    let limits = StabilityLimits::default();
+    let [mut stepping, mut views, mut prepare, mut encode, mut submit, mut wait, mut copy, mut observe, mut record, mut total] =
         std::array::from_fn(|_| Stage::default());
+    let mut checksum = 0.0f32;
     // One untimed frame of the start states first: the renderer's one-time costs (shader
     // variants compiled on first use, targets and buffers allocated, the still cameras'
     // kept images made) are not a step's; an evaluation pays them once per process.
@@ -188,6 +199,19 @@ fn bench_render(
         let refs: Vec<&World> = worlds.iter().collect();
         let images = render_worlds(renderer, &refs)?;
         let t2 = Instant::now();
+        // What else an evaluation's step pays and CALVIN's `env.step()` returns (its
+        // observation and its info, contacts included): the stability check, the observation
+        // vectors, the contact snapshot and a task check.
+        for (world, start) in worlds.iter().zip(&starts) {
+            world
+                .check_stable(&limits)
+                .map_err(|u| anyhow::anyhow!("bench's world became unstable: {u}"))?;
+            let r = world.robot_obs();
+            let s = world.scene_obs();
+            let verdict = task.check.evaluate(start, &world.snapshot())?;
+            checksum += r[0] + s[0] + f32::from(u8::from(verdict.is_done()));
+        }
+        let t3 = Instant::now();
         let RenderStats {
             prepare: p,
             encode: e,
@@ -206,7 +230,8 @@ fn bench_render(
         submit.add(s);
         wait.add(wt);
         copy.add(c);
-        total.add(t2 - t0);
+        observe.add(t3 - t2);
+        total.add(t3 - t0);
         pixels = images
             .iter()
             .flatten()
@@ -235,13 +260,14 @@ fn bench_render(
     row("render: submit", &submit, k)?;
     row("render: rasterize + map (wait)", &wait, k)?;
     row("render: copy out", &copy, k)?;
+    row("observations, contacts, task check", &observe, k)?;
     if !record.0.is_empty() {
         row("record (first world)", &record, 1)?;
     }
     row("**step + both cameras**", &total, k)?;
     let per_world = total.mean() / k as f64;
     outln!(
-        "  {:.3} ms per world-step: {:.0} world-steps/s",
+        "  {:.3} ms per world-step: {:.0} world-steps/s   (checksum {checksum:.3})",
         per_world,
         1e3 / per_world
     );

@@ -99,7 +99,7 @@ impl World {
             let need = 2.0 * p.contact_distance / p.length_unit;
             ip.normalized_prediction_distance = ip.normalized_prediction_distance.max(need);
         }
-        let mut owners = HashMap::new();
+        let mut owners = super::owners::Owners::default();
 
         // Floor: a big box whose top face is z = 0.
         let floor = phys

@@ -1,6 +1,6 @@
 //! The physics world of one scene: robot, desk with articulated parts and lights, blocks.
 
-use std::collections::{BTreeSet, HashMap};
+use std::collections::BTreeSet;
 
 use rapier3d::math::{Pose, Vector};
 use rapier3d::prelude::*;
@@ -135,7 +135,7 @@ pub struct World {
     /// Blocks' then distractors' visuals.
     pub(crate) block_visuals: Vec<(RigidBodyHandle, Visual)>,
     pub(crate) lights: Lights,
-    pub(crate) owners: HashMap<ColliderHandle, ContactRef>,
+    pub(crate) owners: owners::Owners,
     pub(crate) steps: u64,
     /// The physics engine's own failure (a panic inside rapier, caught), after which the
     /// world no longer steps; `check_stable` reports it.
@@ -147,6 +147,7 @@ pub struct World {
 mod build;
 mod geometry;
 mod observe;
+mod owners;
 mod reset;
 mod stability;
 mod step;

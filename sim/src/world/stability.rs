@@ -70,31 +70,34 @@ impl World {
                 format!("failed (rapier: {message}); the world stopped there"),
             ));
         }
+        // Names are made only for a failure: this runs after every control step of an
+        // evaluation, and formatting ~20 names each time was most of its cost.
         let named = self
             .robot_urdf
             .bodies
             .iter()
-            .map(|(l, h)| (format!("robot/{l}"), *h))
+            .map(|(l, h)| ("robot", l.as_str(), *h))
             .chain(
                 self.desk
                     .urdf
                     .bodies
                     .iter()
-                    .map(|(l, h)| (format!("desk/{l}"), *h)),
+                    .map(|(l, h)| ("desk", l.as_str(), *h)),
             )
             .chain(
                 self.blocks
                     .iter()
                     .zip(&self.scene.blocks)
-                    .map(|(b, c)| (format!("block/{}", c.name), b.body)),
+                    .map(|(b, c)| ("block", c.name.as_str(), b.body)),
             )
             .chain(
                 self.distractors
                     .iter()
                     .zip(&self.scene.distractors)
-                    .map(|(b, c)| (format!("distractor/{}", c.name), b.body)),
+                    .map(|(b, c)| ("distractor", c.name.as_str(), b.body)),
             );
-        for (name, handle) in named {
+        for (kind, link, handle) in named {
+            let name = || format!("{kind}/{link}");
             let Some(b) = self.phys.bodies.get(handle) else {
                 continue;
             };
@@ -105,11 +108,11 @@ impl World {
                 && v.is_finite()
                 && w.is_finite();
             if !finite {
-                return Err(fail(name, "has a non-finite pose or velocity".into()));
+                return Err(fail(name(), "has a non-finite pose or velocity".into()));
             }
             if v.length() > limits.max_speed {
                 return Err(fail(
-                    name,
+                    name(),
                     format!(
                         "moves at {:.2} m/s (limit {} m/s)",
                         v.length(),
@@ -119,7 +122,7 @@ impl World {
             }
             if w.length() > limits.max_angular_speed {
                 return Err(fail(
-                    name,
+                    name(),
                     format!(
                         "spins at {:.1} rad/s (limit {} rad/s)",
                         w.length(),
@@ -130,7 +133,7 @@ impl World {
             let d = (p.translation - base).length();
             if d > limits.max_distance {
                 return Err(fail(
-                    name,
+                    name(),
                     format!(
                         "is {d:.2} m from the robot's base (limit {} m)",
                         limits.max_distance
