@@ -116,6 +116,7 @@ impl World {
                 body: BodyRef::Floor,
                 link: "base_link".into(),
             },
+            &phys.colliders,
         );
 
         // Robot: gravity-compensated, never asleep.
@@ -145,6 +146,7 @@ impl World {
                         body: BodyRef::Robot,
                         link: link.clone(),
                     },
+                    &phys.colliders,
                 );
             }
         }
@@ -197,6 +199,7 @@ impl World {
                         body: BodyRef::Desk,
                         link: link.clone(),
                     },
+                    &phys.colliders,
                 );
             }
         }
@@ -333,6 +336,7 @@ impl World {
                     body: owner,
                     link: "base_link".into(),
                 },
+                &phys.colliders,
             );
             block_visuals.push((
                 body,

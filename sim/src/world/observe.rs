@@ -1,5 +1,9 @@
 //! What is read off the world: CALVIN's observation vectors, contact snapshots, state hashes.
 
+use rapier3d::parry::bounding_volume::{Aabb, BoundingVolume};
+
+use super::owners::Placed;
+
 use super::*;
 
 impl World {
@@ -45,40 +49,57 @@ impl World {
     }
 
     /// What the colliders touch, by owner, leaving out owners of the body `skip` (the robot's
-    /// own links for the robot's contacts). Owners are looked up before the distance query:
-    /// the pairs between the robot's own links were nine tenths of the queries a snapshot
-    /// made (fingers against each other, the arm's cylinders), all thrown away afterwards.
+    /// own links for the robot's contacts), among `placed`: every owned collider with its box
+    /// where it is now (`Owners::placed`).
+    ///
+    /// Every collider whose box comes within the threshold of one of `colliders`' boxes gets
+    /// the exact distance query, where everything is now. The narrow phase's pairs are not
+    /// the candidates: they are made at the start of a physics step, before the solver
+    /// moves the bodies, so a body that moved fast in the last step could touch a collider it
+    /// has no pair with yet (a finger at the floor, a falling block at the floor: 17 contacts
+    /// in 11 938 fast-moving steps that a search of every collider found and the pairs did
+    /// not). And their manifold points can be stale: a block resting still on the shelf kept
+    /// points 1.0-1.6 mm away while the shapes touched (0 mm, 5 µm deep).
     pub(crate) fn contacts_of(
         &self,
         colliders: &[ColliderHandle],
         skip: Option<&BodyRef>,
+        placed: &[Placed<'_>],
     ) -> ContactSet {
         use rapier3d::parry::query;
         let threshold = self.scene.physics.contact_distance;
+        // Twice the threshold: a box carried by a pose is computed in f32, and a wider box
+        // only asks for more exact queries.
+        let near: Vec<(ColliderHandle, Aabb)> = colliders
+            .iter()
+            .filter_map(|c| {
+                let b = self.owners.placed_box(c, &self.phys.colliders)?;
+                Some((*c, b.loosened(2.0 * threshold)))
+            })
+            .collect();
+        // What is near any of them first (one test per collider of the world), then per
+        // collider.
+        let Some(all) = near.iter().map(|(_, b)| *b).reduce(|a, b| a.merged(&b)) else {
+            return ContactSet::new();
+        };
+        let candidates: Vec<&Placed<'_>> = placed
+            .iter()
+            .filter(|p| skip != Some(&p.owner.body) && all.intersects(&p.aabb))
+            .collect();
         let mut out = BTreeSet::new();
-        for &c in colliders {
-            for pair in self.phys.narrow_phase.contact_pairs_with(c) {
-                let other = if pair.collider1 == c {
-                    pair.collider2
-                } else {
-                    pair.collider1
-                };
-                let Some(owner) = self.owners.get(&other) else {
-                    continue;
-                };
-                if skip == Some(&owner.body) || out.contains(owner) {
+        for (c, b) in &near {
+            let a = &self.phys.colliders[*c];
+            for p in &candidates {
+                if p.handle == *c || !b.intersects(&p.aabb) || out.contains(p.owner) {
                     continue;
                 }
-                // The exact distance between the two shapes where they are now. The narrow
-                // phase's manifold points can be stale: a block resting still on the shelf
-                // kept points 1.0-1.6 mm away while the shapes touched (0 mm, 5 µm deep),
-                // and so "touched nothing".
-                let (a, b) = (&self.phys.colliders[c], &self.phys.colliders[other]);
-                let touching = query::distance(a.position(), a.shape(), b.position(), b.shape())
-                    .map(|d| d.distance < threshold)
-                    .unwrap_or(false);
+                let other = &self.phys.colliders[p.handle];
+                let touching =
+                    query::distance(a.position(), a.shape(), other.position(), other.shape())
+                        .map(|d| d.distance < threshold)
+                        .unwrap_or(false);
                 if touching {
-                    out.insert(owner.clone());
+                    out.insert(p.owner.clone());
                 }
             }
         }
@@ -87,11 +108,12 @@ impl World {
 
     /// The contact snapshot the task checks compare.
     pub fn snapshot(&self) -> Snapshot {
+        let placed = self.owners.placed(&self.phys.colliders);
         let mut robot_cols = Vec::new();
         for cols in self.robot_urdf.colliders.values() {
             robot_cols.extend_from_slice(cols);
         }
-        let robot_contacts = self.contacts_of(&robot_cols, Some(&BodyRef::Robot));
+        let robot_contacts = self.contacts_of(&robot_cols, Some(&BodyRef::Robot), &placed);
         let blocks = self
             .blocks
             .iter()
@@ -106,7 +128,7 @@ impl World {
                     quaternion: pose.rotation.to_array(),
                     linvel: body.linvel().to_array(),
                     angvel: body.angvel().to_array(),
-                    contacts: self.contacts_of(&cols, None),
+                    contacts: self.contacts_of(&cols, None, &placed),
                 }
             })
             .collect();
@@ -166,50 +188,79 @@ mod tests {
             .collect()
     }
 
+    /// The snapshot's contacts against a search of every collider of the world; returns how
+    /// many the robot and the blocks touch.
+    fn compare_with_brute_force(world: &World, at: &str) -> (usize, usize) {
+        let snap = world.snapshot();
+        let robot: ContactSet = world
+            .robot_urdf
+            .colliders
+            .values()
+            .flatten()
+            .flat_map(|&c| touched_by_brute_force(world, c))
+            .filter(|c| c.body != BodyRef::Robot)
+            .collect();
+        assert_eq!(snap.robot_contacts, robot, "{at}: robot");
+        let mut block_touches = 0;
+        for (b, block) in world.blocks.iter().zip(&snap.blocks) {
+            let found: ContactSet = world.phys.bodies[b.body]
+                .colliders()
+                .iter()
+                .flat_map(|&c| touched_by_brute_force(world, c))
+                .collect();
+            assert_eq!(block.contacts, found, "{at}: {}", block.name);
+            block_touches += found.len();
+        }
+        (robot.len(), block_touches)
+    }
+
     #[test]
     fn snapshot_contacts_are_what_a_brute_force_search_finds() {
         let scene = Scene::load("D").expect("bundled scene");
         let (mut robot_touches, mut block_touches) = (0, 0);
-        for seed in 0..3 {
+        // A slow sweep down toward the desk and its blocks, the gripper toggling; then the
+        // arm at full speed up and down, where a finger or a knocked block reaches the floor
+        // or the desk within one physics step (the narrow phase's pairs, made before the
+        // step, missed such contacts in these worlds: seed 15, step 71; seed 22, steps 30
+        // and 125; seed 14, step 116).
+        let runs: [(u64, usize, bool); 7] = [
+            (0, 150, false),
+            (1, 150, false),
+            (2, 150, false),
+            (14, 130, true),
+            (15, 80, true),
+            (17, 130, true),
+            (22, 130, true),
+        ];
+        for (seed, steps, fast) in runs {
             let mut world = World::new(&scene).expect("world");
             world.reset_random(seed).expect("reset");
-            for i in 0..150 {
-                // Down toward the desk and its blocks while sweeping, the gripper toggling.
-                let t = i as f32 * 0.07 + seed as f32;
-                let grip = if (i / 40) % 2 == 0 { 1.0 } else { -1.0 };
-                world.step(&Action::CartesianRel([
-                    t.sin() * 0.6,
-                    (t * 0.7).cos() * 0.6,
-                    -0.4,
-                    0.0,
-                    0.0,
-                    0.0,
-                    grip,
-                ]));
-                let snap = world.snapshot();
-                let robot: ContactSet = world
-                    .robot_urdf
-                    .colliders
-                    .values()
-                    .flatten()
-                    .flat_map(|&c| touched_by_brute_force(&world, c))
-                    .filter(|c| c.body != BodyRef::Robot)
-                    .collect();
-                assert_eq!(snap.robot_contacts, robot, "seed {seed}, step {i}: robot");
-                robot_touches += robot.len();
-                for (b, block) in world.blocks.iter().zip(&snap.blocks) {
-                    let found: ContactSet = world.phys.bodies[b.body]
-                        .colliders()
-                        .iter()
-                        .flat_map(|&c| touched_by_brute_force(&world, c))
-                        .collect();
-                    assert_eq!(
-                        block.contacts, found,
-                        "seed {seed}, step {i}: {}",
-                        block.name
-                    );
-                    block_touches += found.len();
-                }
+            for i in 0..steps {
+                let action = if fast {
+                    let t = i as f32 * 0.11 + seed as f32;
+                    let z = if (i / 50) % 2 == 0 { -1.0 } else { 0.6 };
+                    let grip = if (i / 25) % 2 == 0 { 1.0 } else { -1.0 };
+                    [t.sin(), (t * 0.7).cos(), z, 0.0, 0.0, 0.3 * t.cos(), grip]
+                } else {
+                    let t = i as f32 * 0.07 + seed as f32;
+                    let grip = if (i / 40) % 2 == 0 { 1.0 } else { -1.0 };
+                    [
+                        t.sin() * 0.6,
+                        (t * 0.7).cos() * 0.6,
+                        -0.4,
+                        0.0,
+                        0.0,
+                        0.0,
+                        grip,
+                    ]
+                };
+                world.step(&Action::CartesianRel(action));
+                world
+                    .check_stable(&crate::StabilityLimits::default())
+                    .expect("a stable world");
+                let (r, b) = compare_with_brute_force(&world, &format!("seed {seed}, step {i}"));
+                robot_touches += r;
+                block_touches += b;
             }
         }
         // Not a comparison of empty sets: the robot reached the desk and the blocks rested.
