@@ -138,14 +138,32 @@ mod tests {
 
     #[test]
     fn an_owner_is_found_by_its_handle_only() {
+        use rapier3d::prelude::{ColliderBuilder, IslandManager, RigidBodySet, SoftBodySet};
+        let mut colliders = ColliderSet::new();
+        let a = colliders.insert(ColliderBuilder::ball(0.5).translation([1.0, 0.0, 0.0].into()));
+        let b = colliders.insert(ColliderBuilder::cuboid(0.1, 0.2, 0.3));
         let mut owners = Owners::default();
-        let colliders = ColliderSet::new();
-        let a = ColliderHandle::from_raw_parts(3, 0);
         owners.insert(a, owner(BodyRef::Floor), &colliders);
         assert_eq!(owners.get(&a), Some(&owner(BodyRef::Floor)));
-        // The same slot at another generation, an empty slot, a slot past the end.
-        assert_eq!(owners.get(&ColliderHandle::from_raw_parts(3, 1)), None);
-        assert_eq!(owners.get(&ColliderHandle::from_raw_parts(1, 0)), None);
+        // A collider without an owner, a slot past the end.
+        assert_eq!(owners.get(&b), None);
         assert_eq!(owners.get(&ColliderHandle::from_raw_parts(40, 0)), None);
+        // `a`'s slot reused by another collider: a new generation, no owner.
+        colliders.remove(
+            a,
+            &mut IslandManager::new(),
+            &mut RigidBodySet::new(),
+            &mut SoftBodySet::new(),
+            false,
+        );
+        let c = colliders.insert(ColliderBuilder::ball(0.1));
+        assert_eq!(c.into_raw_parts().0, a.into_raw_parts().0);
+        assert_eq!(owners.get(&c), None);
+        // One box per owned collider still there, where it is.
+        owners.insert(b, owner(BodyRef::Block(1)), &colliders);
+        let placed = owners.placed(&colliders);
+        assert_eq!(placed.len(), 1);
+        assert_eq!(placed[0].handle, b);
+        assert_eq!(placed[0].aabb.maxs.to_array(), [0.1, 0.2, 0.3]);
     }
 }
