@@ -189,16 +189,8 @@ impl Policy for Scripted {
         self.last_scene.extend_from_slice(obs.scene_obs);
         if let (Some(rel), Some((q, v))) = (release, watched) {
             if self.step_in_waypoint > 0 && rel.coasts_past(q, v * rel.dir) {
-                // Back off from where the hand is now (the command runs ahead of it), or, with
-                // the hand between two of the part's faces, from where it was commanded: the
-                // servo lags about 1.7 steps, so a command reset to the hand stops it dead and
-                // the face behind it, coasting on, catches it (7 of 300 places after a carried
-                // drawer opening started with the hand on the drawer).
-                let tcp = if rel.in_gap {
-                    self.last_cmd.0
-                } else {
-                    Vector::from_slice(&obs.robot_obs[0..3])
-                };
+                // Back off from where the hand is now (the command runs ahead of it).
+                let tcp = Vector::from_slice(&obs.robot_obs[0..3]);
                 let r = self.last_cmd.1;
                 let w = &mut self.plan[self.index];
                 w.position = tcp;
@@ -207,11 +199,29 @@ impl Policy for Scripted {
                 self.step_in_waypoint = 0;
                 let speed = self.tuning.speed;
                 let steps = ((rel.retreat.length() / speed).ceil() as u32).max(1);
-                let coast = rel.coast(v * rel.dir, steps);
-                if let Some(next) = self.plan.get_mut(self.index) {
-                    next.position = tcp + rel.along * coast + rel.retreat;
-                    next.rotation = r;
-                    next.steps = steps;
+                if let Some(next) = self.plan.get(self.index).copied() {
+                    if rel.in_gap {
+                        // Between two of the part's faces, the hand goes out with the coasting
+                        // part one step at a time: the face behind it catches a hand that
+                        // backs off along a straight line (8 of 1000 chains' places after a
+                        // carried drawer opening started with the hand on the drawer).
+                        let path = rel.follow(tcp, v * rel.dir, steps);
+                        let last = path.len() - 1;
+                        let path = path.into_iter().enumerate().map(|(k, p)| Waypoint {
+                            position: p,
+                            rotation: r,
+                            steps: 1,
+                            hold: if k == last { next.hold } else { 0 },
+                            release: None,
+                            ..next
+                        });
+                        self.plan.splice(self.index..=self.index, path);
+                    } else {
+                        let w = &mut self.plan[self.index];
+                        w.position = tcp + rel.along * rel.coast(v * rel.dir, steps) + rel.retreat;
+                        w.rotation = r;
+                        w.steps = steps;
+                    }
                 }
             }
         }

@@ -81,6 +81,21 @@ impl Release {
             .map(|k| (v - self.decel * k as f32).max(0.0))
             .sum()
     }
+
+    /// The hand's commands, one per step for `steps` steps, to leave a part let go at `v`
+    /// per step with the hand at `hand` in its gap: each is where the part will have coasted
+    /// [`SERVO_LAG_STEPS`] steps later, as the servo follows its command that far behind
+    /// (so the hand moves with the part instead of stopping against the face coming after
+    /// it), raised by an even share of `retreat`.
+    pub fn follow(&self, hand: Vector, v: f32, steps: u32) -> Vec<Vector> {
+        let lag = SERVO_LAG_STEPS as u32;
+        (1..=steps.max(1))
+            .map(|k| {
+                let share = k as f32 / steps.max(1) as f32;
+                hand + self.along * self.coast(v, k + lag) + self.retreat * share
+            })
+            .collect()
+    }
 }
 
 /// A plan being made for one subtask: the world as it is when the subtask starts, the desk's

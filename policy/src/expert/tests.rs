@@ -141,6 +141,23 @@ fn a_release_waits_until_the_part_would_coast_past_its_goal() {
     // Let go at 5 mm/step it coasts 4 + 3 + 2 + 1 mm in the next 4 steps, and no further.
     assert!((r.coast(0.005, 4) - 0.010).abs() < 1e-6);
     assert!((r.coast(0.005, 9) - 0.010).abs() < 1e-6);
+    // Following it out of a gap, each command is where the part will be two steps on (the
+    // servo's lag), raised by an even share of the retreat.
+    let up = Release {
+        retreat: Vector::new(0.0, 0.0, 0.04),
+        ..r
+    };
+    let path = up.follow(Vector::ZERO, 0.005, 4);
+    let along: Vec<f32> = path.iter().map(|p| -p.y).collect();
+    let expected = [0.009, 0.010, 0.010, 0.010];
+    assert!(
+        along
+            .iter()
+            .zip(expected)
+            .all(|(a, e)| (a - e).abs() < 1e-6),
+        "{along:?}"
+    );
+    assert!((path[1].z - 0.02).abs() < 1e-6 && (path[3].z - 0.04).abs() < 1e-6);
 }
 
 #[test]
@@ -591,4 +608,36 @@ fn a_lift_from_the_cabinet_waits_for_the_coasting_door() {
     let door = w.scene_obs()[0];
     assert!(door > 0.1, "the door passed the check at {door}");
     until_done(&mut w, &mut s, "lift_blue_block_slider");
+}
+
+#[test]
+fn a_hand_in_the_drawer_bars_gap_leaves_with_the_coasting_drawer() {
+    // Chain 25 of the 1000 (before 2026-12-25's generator): the small block, carried, hooked
+    // behind the bar. Let go, the hand backed off along a straight line slower than the drawer
+    // coasted, and the panel caught the block as the drawer crossed its threshold, so the
+    // place that followed failed at once. Followed step by step, the hand is off.
+    let mut w = world_at(&SymState {
+        led: 0,
+        lightbulb: 1,
+        slider: Slider::Left,
+        drawer: Drawer::Closed,
+        red_block: Place::SliderLeft,
+        blue_block: Place::Table,
+        pink_block: Place::SliderRight,
+        grasped: 0,
+    });
+    let mut s = Scripted::new();
+    for task in [
+        "move_slider_right",
+        "push_blue_block_right",
+        "lift_red_block_slider",
+    ] {
+        until_done(&mut w, &mut s, task);
+    }
+    let contacts = until_done(&mut w, &mut s, "open_drawer");
+    assert_eq!(
+        contacts,
+        ["block0"],
+        "the robot touches {contacts:?} as the drawer opens"
+    );
 }
