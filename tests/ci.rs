@@ -25,7 +25,7 @@ fn gates_pass_or_fail_with_a_distinct_status_and_say_by_how_much() {
         "--fail-under",
         "avg_len=0.5",
         "--fail-under",
-        "task:turn_on_led=0.9",
+        "task:rotate_blue_block_right=0.9",
         "--fail-under",
         "task:stack_block=0.5",
     ]);
@@ -35,13 +35,13 @@ fn gates_pass_or_fail_with_a_distinct_status_and_say_by_how_much() {
         e.contains("gate failed: avg_len 0.0000 < 0.5 (short by 0.5000)"),
         "{e}"
     );
-    // The first two chains start with turn_on_led (chain 0) and another task; stack_block
+    // The first two chains start with rotate_blue_block_right (chain 0) and another task; stack_block
     // is never reached: both are named, each with its counts.
     let chains = std::fs::read_to_string(out.join("chains.jsonl")).unwrap();
-    assert!(chains.contains("\"turn_on_led\""));
+    assert!(chains.contains("\"rotate_blue_block_right\""));
     assert!(
         e.contains(
-            "gate failed: task:turn_on_led 0.0000 < 0.9 (short by 0.9000) (0 of 1 attempts)"
+            "gate failed: task:rotate_blue_block_right 0.0000 < 0.9 (short by 0.9000) (0 of 1 attempts)"
         ),
         "{e}"
     );

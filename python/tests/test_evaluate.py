@@ -70,7 +70,7 @@ def test_a_policy_exception_names_chain_subtask_and_step():
                 raise ValueError("model exploded")
             return super().step(obs, instruction)
 
-    with pytest.raises(RuntimeError, match=r"chain 0: subtask 1 \(turn_on_led\), step 4: policy.step raised ValueError\('model exploded'\)") as e:
+    with pytest.raises(RuntimeError, match=r"chain 0: subtask 1 \(rotate_blue_block_right\), step 4: policy.step raised ValueError\('model exploded'\)") as e:
         playtable.evaluate(Broken(), chains=2, record="none")
     assert isinstance(e.value.__cause__, ValueError)
     with pytest.raises(ValueError, match="jobs > 1"):

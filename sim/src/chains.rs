@@ -3,9 +3,6 @@
 
 use std::fmt;
 
-use rand::seq::SliceRandom;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -140,6 +137,17 @@ impl SymState {
         }
     }
 
+    /// Where CALVIN's `place_in_slider` puts a block, symbolically: the compartment on the
+    /// door's side (`"slider": "right"` gives `"slider_right"`), which is the one the door
+    /// covers, not the open one a lift from the shelf needs (see `docs/fidelity.md`, "Chains").
+    /// Kept as CALVIN has it so that the generated lists are CALVIN's.
+    fn placed_compartment(&self) -> Place {
+        match self.slider {
+            Slider::Right => Place::SliderRight,
+            Slider::Left => Place::SliderLeft,
+        }
+    }
+
     /// The states a task can lead to from here, one per applicable branch.
     pub fn branches(&self, task: &Task) -> Vec<SymState> {
         let mut out = Vec::new();
@@ -162,7 +170,9 @@ impl SymState {
                 } else {
                     (Slider::Left, Slider::Right)
                 };
-                if self.slider == from {
+                // CALVIN's `move_slider_*` need a free gripper (`"grasped": 0`), as every
+                // task but a place and a stack does.
+                if self.slider == from && free {
                     out.push(SymState {
                         slider: to,
                         ..*self
@@ -178,7 +188,7 @@ impl SymState {
                 } else {
                     (Drawer::Open, Drawer::Closed)
                 };
-                if self.drawer == from {
+                if self.drawer == from && free {
                     out.push(SymState {
                         drawer: to,
                         ..*self
@@ -210,7 +220,7 @@ impl SymState {
                         continue;
                     }
                     let dest = match surface.as_str() {
-                        "plank_link" => Some(self.open_compartment()),
+                        "plank_link" => Some(self.placed_compartment()),
                         "drawer_link" if self.drawer == Drawer::Open => Some(Place::Drawer),
                         _ => None,
                     };
@@ -418,47 +428,50 @@ pub fn valid_chain(table: &TaskTable, state: &SymState, tasks: &[&Task]) -> bool
     true
 }
 
-fn mix(seed: u64, i: u64) -> u64 {
-    // splitmix64 of the pair, so nearby seeds give unrelated streams.
-    let mut z = seed ^ i.wrapping_mul(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
+/// The numpy seed CALVIN gives initial state `i` (its index in product order) for list `seed`:
+/// CALVIN's own list seeds state `i` with `i`; list `seed` takes the next 192 seeds after list
+/// `seed - 1`'s, so no two lists share a state's stream (wrapping at numpy's 2^32).
+fn state_seed(seed: u64, i: usize) -> u32 {
+    (seed.wrapping_mul(192).wrapping_add(i as u64) & u64::from(u32::MAX)) as u32
 }
 
-/// The chain list for `seed`: chains spread over the 192 initial states as CALVIN does for its
-/// 1000 (the first states get one more), five distinct-category tasks each, shuffled. A list of
-/// fewer than 1000 chains is the head of the 1000-chain list, so `--chains 50` is a prefix of the
-/// default run.
+/// The chain list for `seed`, drawn as CALVIN's `get_sequences` draws its 1000 (spec 6.1):
+/// the chains spread over the 192 initial states in product order (the first states get one
+/// more), each state's drawn with numpy's legacy generator seeded per state, five distinct
+/// tasks at a time as `np.random.choice(tasks, 5, replace=False)` picks them (the head of a
+/// permutation of the table), kept when each task has exactly one applicable branch and the
+/// categories differ; then all shuffled with numpy seeded with `seed`. Seed 0 is CALVIN's
+/// own list, chain for chain, with the bundled table (CALVIN's task order). A list of fewer
+/// than 1000 chains is the head of the 1000-chain list, so `--chains 50` is a prefix of the
+/// default run (CALVIN draws a shorter list afresh; its evaluation always draws 1000).
 pub fn generate(table: &TaskTable, n: usize, seed: u64) -> Vec<Chain> {
     let states = SymState::initial_states();
     let total = n.max(1000);
     let (base, extra) = (total / states.len(), total % states.len());
+    let amount = table.tasks.len().min(5);
     // Each state draws from its own stream, so the states run in parallel (rejection sampling
-    // takes seconds) and the list is the same for any number of threads.
+    // makes ~200 draws per chain) and the list is the same for any number of threads.
     let per_state: Vec<Vec<Chain>> = states
         .par_iter()
         .enumerate()
         .map(|(i, state)| {
             let count = base + usize::from(i < extra);
-            let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, i as u64));
+            let mut rng = LegacyRandomState::seed(state_seed(seed, i));
             let mut out = Vec::with_capacity(count);
-            // Five distinct tasks as `choose_multiple` draws them (the same indices from the
-            // same stream), into an array: rejection sampling makes ~200 draws per chain, and
-            // a vector each was a fifth of the generator's time.
-            let amount = table.tasks.len().min(5);
             // A table without tasks has no chains to give.
-            let Some(first) = table.tasks.first() else {
+            if amount == 0 {
                 return out;
-            };
+            }
+            let mut order: Vec<usize> = Vec::with_capacity(table.tasks.len());
+            let mut picked: Vec<&Task> = Vec::with_capacity(amount);
             while out.len() < count {
-                let mut drawn = [first; 5];
-                let indices = rand::seq::index::sample(&mut rng, table.tasks.len(), amount);
-                for (slot, i) in drawn.iter_mut().zip(indices) {
-                    *slot = &table.tasks[i];
-                }
-                let picked = &drawn[..amount];
-                if valid_chain(table, state, picked) {
+                // numpy's `permutation(n)`: `arange(n)` shuffled in place.
+                order.clear();
+                order.extend(0..table.tasks.len());
+                rng.shuffle(&mut order);
+                picked.clear();
+                picked.extend(order[..amount].iter().map(|&k| &table.tasks[k]));
+                if valid_chain(table, state, &picked) {
                     out.push(Chain {
                         state: *state,
                         tasks: picked.iter().map(|t| t.name.clone()).collect(),
@@ -469,8 +482,8 @@ pub fn generate(table: &TaskTable, n: usize, seed: u64) -> Vec<Chain> {
         })
         .collect();
     let mut chains: Vec<Chain> = per_state.into_iter().flatten().collect();
-    let mut rng = ChaCha8Rng::seed_from_u64(mix(seed, u64::MAX));
-    chains.shuffle(&mut rng);
+    // `temp_seed(seed)` then `np.random.shuffle(results)` (CALVIN: seed 0).
+    LegacyRandomState::seed((seed & u64::from(u32::MAX)) as u32).shuffle(&mut chains);
     chains.truncate(n);
     chains
 }
@@ -549,6 +562,27 @@ pub fn reset_vectors(world: &World, state: &SymState) -> Result<([f32; 15], Vec<
         s[11 + 6 * i] = yaw;
     }
     Ok((robot, s))
+}
+
+/// Writes a chain list in CALVIN's published format, byte for byte as CALVIN writes it
+/// (`json.dump(list, f, indent=4)`): `[[state, [task x5]], ...]`, read back by
+/// [`parse_sequences`]. `generate(table, 1000, 0)` so written is CALVIN's `eval_sequences.json`
+/// (md5 `dd9695b4…`).
+pub fn to_calvin_json(chains: &[Chain]) -> String {
+    let pairs: Vec<(&SymState, &[String])> = chains
+        .iter()
+        .map(|c| (&c.state, c.tasks.as_slice()))
+        .collect();
+    let mut out = Vec::new();
+    let mut ser = serde_json::Serializer::with_formatter(
+        &mut out,
+        serde_json::ser::PrettyFormatter::with_indent(b"    "),
+    );
+    // Writing plain data to memory does not fail; the text is UTF-8 by construction.
+    pairs
+        .serialize(&mut ser)
+        .expect("chains serialize to memory");
+    String::from_utf8(out).expect("serde_json writes UTF-8")
 }
 
 /// Reads a chain list in CALVIN's published format: `[[state, [task x5]], ...]`.

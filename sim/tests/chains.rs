@@ -51,18 +51,30 @@ fn the_default_list_is_valid_seeded_and_covers_every_task() {
 }
 
 /// The generated lists are pinned: every evaluation, golden result and published number is
-/// made on them, so a faster generator must draw exactly the same chains.
+/// made on them, so a faster generator must draw exactly the same chains. Seed 0 is CALVIN's
+/// own list: written in CALVIN's format it is its `eval_sequences.json` byte for byte (the md5
+/// of the file CALVIN's `get_sequences(1000)` writes with `json.dump(..., indent=4)`, as
+/// RoboFlamingo and others publish it).
 #[test]
-fn the_generated_lists_are_pinned() {
+fn the_generated_lists_are_pinned_and_seed_0_is_calvins() {
+    use md5::{Digest, Md5};
     let table = TaskTable::bundled();
-    let hash = |seed| {
-        let list = chains::generate(table, 1000, seed);
-        playtable_sim::hash::Fnv1a::default()
-            .part(serde_json::to_string(&list).unwrap().as_bytes())
-            .hex()
-    };
-    assert_eq!(hash(0), "add329f086bcd555");
-    assert_eq!(hash(7), "2672e13e1ab20dd3");
+    let calvin = chains::to_calvin_json(&chains::generate(table, 1000, 0));
+    let md5: String = Md5::digest(calvin.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(md5, "dd9695b40bec35035451a1e3610bca51");
+    let list = chains::generate(table, 1000, 7);
+    let hash = playtable_sim::hash::Fnv1a::default()
+        .part(serde_json::to_string(&list).unwrap().as_bytes())
+        .hex();
+    assert_eq!(hash, "c0fe947bf95d90ba");
+    // CALVIN's format reads back as the same list.
+    assert_eq!(
+        chains::parse_sequences(&calvin, table).unwrap(),
+        chains::generate(table, 1000, 0)
+    );
 }
 
 #[test]
@@ -100,8 +112,17 @@ fn preconditions_and_effects() {
         lifted.branches(t("turn_on_led")).is_empty(),
         "lights need a free gripper"
     );
+    for part in ["open_drawer", "move_slider_left"] {
+        assert!(
+            lifted.branches(t(part)).is_empty(),
+            "{part} needs a free gripper (CALVIN's \"grasped\": 0)"
+        );
+    }
+    // CALVIN's place names the compartment on the door's side (the door right: `slider_right`),
+    // though a lift from the shelf with the door right takes the left one.
     let placed = lifted.branches(t("place_in_slider"))[0];
-    assert_eq!((placed.red_block, placed.grasped), (Place::SliderLeft, 0));
+    assert_eq!((placed.red_block, placed.grasped), (Place::SliderRight, 0));
+    assert!(placed.branches(t("lift_red_block_slider")).is_empty());
     // Chains need distinct categories: open then close the drawer is not a chain.
     let bad: Vec<_> = [
         "open_drawer",

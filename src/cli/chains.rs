@@ -1,9 +1,12 @@
 //! `playtable chains`: the chain list an evaluation would run, with each chain's start state
 //! (the reset vectors CALVIN's recipe gives), without running anything.
 
+use std::path::PathBuf;
+
 use anyhow::{Context, Result};
 use playtable::eval::chain_start;
-use playtable::sim::chains::SymState;
+use playtable::files::write_atomically;
+use playtable::sim::chains::{self, SymState};
 use playtable::sim::TaskTable;
 use serde::Serialize;
 
@@ -21,13 +24,24 @@ pub struct ChainsCommand {
     /// One JSON object per line: index, state, tasks, instructions, robot_obs, scene_obs.
     #[arg(long)]
     json: bool,
+    /// Write the list to FILE (`-`: standard output) in CALVIN's published format instead,
+    /// byte for byte as CALVIN writes its `eval_sequences.json` (the default list is that
+    /// file: md5 `dd9695b4…`); `eval --sequences` reads it back.
+    #[arg(long, value_name = "FILE", conflicts_with = "json")]
+    calvin: Option<PathBuf>,
 }
 
 impl ChainsCommand {
     pub fn run(self) -> Result<()> {
         let world = load_world(&self.scene)?;
         let table = TaskTable::bundled();
-        for (index, chain) in self.list.list()?.iter().enumerate() {
+        let list = self.list.list()?;
+        if let Some(path) = &self.calvin {
+            let text = chains::to_calvin_json(&list);
+            return write_atomically(path, |w| Ok(w.write_all(text.as_bytes())?))
+                .with_context(|| format!("writing the chain list to {}", path.display()));
+        }
+        for (index, chain) in list.iter().enumerate() {
             let (robot_obs, scene_obs) =
                 chain_start(&world, chain).with_context(|| format!("chain {index}"))?;
             if self.json {
