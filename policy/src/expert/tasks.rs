@@ -36,8 +36,22 @@ impl Planner<'_> {
                             .total_cmp(&world.block_pose(*b).translation.z)
                     })
                     .unwrap_or(0);
-                let yaw = self.grasp_yaw(i, yaw0);
-                self.lift(i, yaw);
+                // The block under it: the nearest other one in the desk plane.
+                let c = world.block_pose(i).translation;
+                let j = (0..world.num_blocks()).filter(|&j| j != i).min_by(|a, b| {
+                    let d = |k: usize| {
+                        let p = world.block_pose(k).translation;
+                        (p.x - c.x).powi(2) + (p.y - c.y).powi(2)
+                    };
+                    d(*a).total_cmp(&d(*b))
+                });
+                match j {
+                    Some(j) => self.unstack(i, j, yaw0),
+                    None => {
+                        let yaw = self.grasp_yaw(i, yaw0);
+                        self.lift(i, yaw);
+                    }
+                }
             }
             Check::Rotate { block, degrees, .. } => {
                 let Some(i) = self.block_index(block) else {

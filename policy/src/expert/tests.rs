@@ -641,3 +641,32 @@ fn a_hand_in_the_drawer_bars_gap_leaves_with_the_coasting_drawer() {
         "the robot touches {contacts:?} as the drawer opens"
     );
 }
+
+#[test]
+fn an_unstacked_block_rests_on_the_desk_when_it_leaves_the_other() {
+    // Chain 211 of CALVIN's list: pink stacked on blue, unstacked, then pushed right. Lifted
+    // off, pink was in the hand in the air when the check passed, and no push can start from
+    // there ("not resting on anything at the start"). Slid off and lowered down blue's side,
+    // it rests on the desk top when it leaves blue, and the push is done.
+    let mut w = world_at(&SymState {
+        led: 1,
+        lightbulb: 0,
+        slider: Slider::Right,
+        drawer: Drawer::Open,
+        red_block: Place::SliderRight,
+        blue_block: Place::Table,
+        pink_block: Place::Table,
+        grasped: 0,
+    });
+    let mut s = Scripted::new();
+    for task in ["lift_pink_block_table", "stack_block", "unstack_block"] {
+        until_done(&mut w, &mut s, task);
+    }
+    let pink = &w.snapshot().blocks[2];
+    let on: Vec<String> = pink.contacts.iter().map(|c| c.to_string()).collect();
+    assert!(
+        on.iter().any(|c| c == "desk/base_link"),
+        "pink touches {on:?}"
+    );
+    until_done(&mut w, &mut s, "push_pink_block_right");
+}
