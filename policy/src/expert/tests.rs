@@ -535,6 +535,17 @@ fn until_done(w: &mut World, s: &mut Scripted, task: &str) -> Vec<String> {
     panic!("{task} not done in 360 steps");
 }
 
+/// Scene D reset to CALVIN's start of `state`, with `tasks` done in turn by `Scripted` as a
+/// chain does them.
+fn after_tasks(state: &SymState, tasks: &[&str]) -> (World, Scripted) {
+    let mut w = world_at(state);
+    let mut s = Scripted::new();
+    for task in tasks {
+        until_done(&mut w, &mut s, task);
+    }
+    (w, s)
+}
+
 #[test]
 fn a_carried_big_block_is_hooked_behind_the_drawer_bar_and_off_the_drawer_when_it_opens() {
     // Chain 108 of the 1000: pink (8 cm long) lifted out of the left compartment. Lowered
@@ -563,7 +574,7 @@ fn a_hand_turned_past_minus_a_quarter_turn_lifts_from_the_cabinet_at_minus_pi_ov
     // wrist's last joint 0.2 rad from its limit. The short turn to +π/2 ran that joint into its
     // limit and the hand stayed stuck above the cabinet for the rest of the subtask; -π/2 is
     // the same grasp, a small turn away.
-    let mut w = world_at(&SymState {
+    let state = SymState {
         led: 0,
         lightbulb: 0,
         slider: Slider::Left,
@@ -572,16 +583,16 @@ fn a_hand_turned_past_minus_a_quarter_turn_lifts_from_the_cabinet_at_minus_pi_ov
         blue_block: Place::SliderLeft,
         pink_block: Place::Table,
         grasped: 0,
-    });
-    let mut s = Scripted::new();
-    for task in [
-        "close_drawer",
-        "lift_pink_block_table",
-        "place_in_slider",
-        "push_red_block_left",
-    ] {
-        until_done(&mut w, &mut s, task);
-    }
+    };
+    let (mut w, mut s) = after_tasks(
+        &state,
+        &[
+            "close_drawer",
+            "lift_pink_block_table",
+            "place_in_slider",
+            "push_red_block_left",
+        ],
+    );
     let q7 = w.robot_obs()[13];
     assert!(q7 > 2.5, "the wrist's last joint at {q7} after the push");
     until_done(&mut w, &mut s, "lift_pink_block_slider");
@@ -616,7 +627,7 @@ fn a_hand_in_the_drawer_bars_gap_leaves_with_the_coasting_drawer() {
     // behind the bar. Let go, the hand backed off along a straight line slower than the drawer
     // coasted, and the panel caught the block as the drawer crossed its threshold, so the
     // place that followed failed at once. Followed step by step, the hand is off.
-    let mut w = world_at(&SymState {
+    let state = SymState {
         led: 0,
         lightbulb: 1,
         slider: Slider::Left,
@@ -625,15 +636,15 @@ fn a_hand_in_the_drawer_bars_gap_leaves_with_the_coasting_drawer() {
         blue_block: Place::Table,
         pink_block: Place::SliderRight,
         grasped: 0,
-    });
-    let mut s = Scripted::new();
-    for task in [
-        "move_slider_right",
-        "push_blue_block_right",
-        "lift_red_block_slider",
-    ] {
-        until_done(&mut w, &mut s, task);
-    }
+    };
+    let (mut w, mut s) = after_tasks(
+        &state,
+        &[
+            "move_slider_right",
+            "push_blue_block_right",
+            "lift_red_block_slider",
+        ],
+    );
     let contacts = until_done(&mut w, &mut s, "open_drawer");
     assert_eq!(
         contacts,
@@ -648,7 +659,7 @@ fn an_unstacked_block_rests_on_the_desk_when_it_leaves_the_other() {
     // off, pink was in the hand in the air when the check passed, and no push can start from
     // there ("not resting on anything at the start"). Slid off and lowered down blue's side,
     // it rests on the desk top when it leaves blue, and the push is done.
-    let mut w = world_at(&SymState {
+    let state = SymState {
         led: 1,
         lightbulb: 0,
         slider: Slider::Right,
@@ -657,11 +668,11 @@ fn an_unstacked_block_rests_on_the_desk_when_it_leaves_the_other() {
         blue_block: Place::Table,
         pink_block: Place::Table,
         grasped: 0,
-    });
-    let mut s = Scripted::new();
-    for task in ["lift_pink_block_table", "stack_block", "unstack_block"] {
-        until_done(&mut w, &mut s, task);
-    }
+    };
+    let (mut w, mut s) = after_tasks(
+        &state,
+        &["lift_pink_block_table", "stack_block", "unstack_block"],
+    );
     let pink = &w.snapshot().blocks[2];
     let on: Vec<String> = pink.contacts.iter().map(|c| c.to_string()).collect();
     assert!(
