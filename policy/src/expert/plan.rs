@@ -84,7 +84,7 @@ impl Release {
 
     /// The hand's commands, one per step for `steps` steps, to leave a part let go at `v`
     /// per step with the hand at `hand` in its gap: each is where the part will have coasted
-    /// [`SERVO_LAG_STEPS`] steps later, as the servo follows its command that far behind
+    /// `SERVO_LAG_STEPS` steps later, as the servo follows its command that far behind
     /// (so the hand moves with the part instead of stopping against the face coming after
     /// it), raised by an even share of `retreat`.
     pub fn follow(&self, hand: Vector, v: f32, steps: u32) -> Vec<Vector> {

@@ -287,9 +287,10 @@ impl Planner<'_> {
     /// unstack check passes the moment the two stop touching, and the next subtask (a push or
     /// lift of either block) needs it resting then. Lifted off, it was in the hand in the air
     /// (11 of the 32 failed chains on CALVIN's list: "not resting on anything at the start").
-    /// Gripped across the side that stays clear of `j`, turned square to `j`, it is slid off
-    /// `j`'s top until its face is [`UNSTACK_GAP`] from `j`'s, lowered down `j`'s side onto the
-    /// desk and slid away. Falls back to lifting it when neither side of `j` has room.
+    /// Gripped across the side that stays clear of `j` and turned onto `j`'s long axis, it is
+    /// slid off `j`'s top until its face is `UNSTACK_GAP` from `j`'s end, lowered down `j`'s
+    /// side onto the desk and slid away. Falls back to lifting it when neither end of `j` has
+    /// room on the desk top.
     pub fn unstack(&mut self, i: usize, j: usize, yaw0: f32) {
         use std::f32::consts::FRAC_PI_2;
         let world = self.world;
@@ -413,8 +414,9 @@ impl Planner<'_> {
         (room > 0.0).then_some(room)
     }
 
-    /// Grasp block `i`, turn it by `turn` rad about z just above where it lay, let it drop
-    /// the last millimetres and back off.
+    /// Grasp block `i`, move it clear of a block right beside it (`turning_room`),
+    /// turn it by `turn` rad about z just above the desk, let it drop the last millimetres and
+    /// back off.
     pub fn rotate(&mut self, i: usize, yaw: f32, turn: f32) {
         let at = self.grasp(i, yaw);
         let at = at + self.turning_room(i);
