@@ -346,11 +346,14 @@ impl Planner<'_> {
         let offset = (ci - cj).dot(u);
         let beside = hover + u * (s * reach - offset);
         self.go_slow(beside, r, CLOSE, 4);
-        // Down `j`'s side onto the desk top, then away from `j`.
+        // Down `j`'s side onto the desk top, then away from `j` just off the desk (pressed on
+        // it, it stuck and the fingers slid over it: the two kept touching and it replanned).
         let down_by = ci.z + UNSTACK_HOVER - land_z + UNSTACK_PRESS;
         let low = beside - Vector::new(0.0, 0.0, down_by);
         self.go_slow(low, r, CLOSE, 3);
-        self.go_slow(low + u * (s * UNSTACK_SLIDE), r, CLOSE, 2);
+        let glide = low + Vector::new(0.0, 0.0, UNSTACK_PRESS + UNSTACK_HOVER);
+        self.go_slow(glide, r, CLOSE, 1);
+        self.go_slow(glide + u * (s * UNSTACK_SLIDE), r, CLOSE, 2);
     }
 
     /// Where block `i` must move (in the desk plane) to turn clear of the blocks beside it:
