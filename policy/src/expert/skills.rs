@@ -16,6 +16,9 @@ const UNCOVERED: f32 = 0.02;
 const EMPTY_FINGERS: f32 = 0.01;
 /// Room (m) a turned hand keeps from the cabinet's back wall.
 const BACK_WALL_GAP: f32 = 0.005;
+/// How far (m) from the button's pad an open finger must come down for a grasp to count as
+/// clear of it.
+const FINGER_PAD_CLEAR: f32 = 0.015;
 /// How far (m) an unstacked block's face is set from the lower block's before it goes down
 /// its side: under the 1 mm the checks count as touching, so the two touch until it is down.
 const UNSTACK_GAP: f32 = 0.0004;
@@ -142,11 +145,52 @@ impl Planner<'_> {
             reference
         };
         let off = |a: f32| (wrap_near(a, goal, PI) - goal).abs();
+        // On the desk top, open fingers coming down on the button's pad press the button (a
+        // block pushed against the pad, gripped across toward it: 5 of the 28 failed chains on
+        // CALVIN's list were an LED toggle after the LED had been switched so): of two grasps,
+        // the one whose fingers land clear of the pad.
+        let pad_clear = |a: f32| {
+            let c = world.block_pose(i).translation;
+            let across = Vector::new(a.sin(), -a.cos(), 0.0) * (open / 2.0);
+            [c + across, c - across]
+                .iter()
+                .map(|f| self.top_obstacle_distance(*f))
+                .fold(f32::MAX, f32::min)
+                >= FINGER_PAD_CLEAR
+        };
+        let candidates = if !under_roof && !in_drawer && candidates.len() == 2 {
+            let clear: Vec<f32> = candidates
+                .iter()
+                .copied()
+                .filter(|a| pad_clear(*a))
+                .collect();
+            if clear.len() == 1 {
+                clear
+            } else {
+                candidates
+            }
+        } else {
+            candidates
+        };
         let best = candidates
             .into_iter()
             .min_by(|a, b| off(*a).total_cmp(&off(*b)))
             .unwrap_or(across_y);
         wrap_near(best, if under_roof { along_x } else { reference }, PI)
+    }
+
+    /// The least distance in the desk plane from `p` to the desk top's obstacles (the
+    /// button's pad), `f32::MAX` without any.
+    fn top_obstacle_distance(&self, p: Vector) -> f32 {
+        self.desk
+            .top_obstacles
+            .iter()
+            .map(|b| {
+                let dx = (b.min[0] - p.x).max(p.x - b.max[0]).max(0.0);
+                let dy = (b.min[1] - p.y).max(p.y - b.max[1]).max(0.0);
+                dx.hypot(dy)
+            })
+            .fold(f32::MAX, f32::min)
     }
 
     /// How far (x) to move a hand lying along x (or nearly) over block `i` in the cabinet
@@ -403,11 +447,7 @@ impl Planner<'_> {
             return None;
         }
         let mut room = (p.y - half - d.front_y).min(d.roof_y.min(d.door_plate_y) - p.y - half);
-        for b in &d.top_obstacles {
-            let dx = (b.min[0] - p.x).max(p.x - b.max[0]).max(0.0);
-            let dy = (b.min[1] - p.y).max(p.y - b.max[1]).max(0.0);
-            room = room.min((dx * dx + dy * dy).sqrt() - half);
-        }
+        room = room.min(self.top_obstacle_distance(p) - half);
         for k in (0..self.world.num_blocks()).filter(|&k| k != i && k != j) {
             let c = self.world.block_pose(k).translation;
             let e = self.world.block_half_extents(k);
