@@ -49,6 +49,11 @@ pub struct Scripted {
     last_gripper: f32,
     /// Control steps waited this subtask for the door to come to rest.
     settled: u32,
+    /// What the plan's positions are moved by from here on, by waypoints that keep a gap
+    /// (`Waypoint::keep_gap`); zero in a new plan.
+    trim: Vector,
+    /// Whether a waypoint of this plan has started keeping a gap.
+    keeping_gap: bool,
 }
 
 impl Default for Scripted {
@@ -95,6 +100,8 @@ impl Scripted {
             last_scene: Vec::new(),
             last_cmd: (Vector::ZERO, Rotation::IDENTITY),
             settled: 0,
+            trim: Vector::ZERO,
+            keeping_gap: false,
         }
     }
 
@@ -164,6 +171,8 @@ impl Policy for Scripted {
         }
         if !self.planned {
             self.planned = true;
+            self.trim = Vector::ZERO;
+            self.keeping_gap = false;
             self.from = (
                 world.robot.target_position,
                 quat_from_euler(world.robot.target_euler),
@@ -239,7 +248,18 @@ impl Policy for Scripted {
         };
         self.step_in_waypoint += 1;
         let t = (self.step_in_waypoint as f32 / w.steps as f32).min(1.0);
-        let p = from_p + (w.position - from_p) * t;
+        let planned = from_p + (w.position - from_p) * t;
+        let tcp = Vector::from_slice(&obs.robot_obs[0..3]);
+        if let Some(keep) = w.keep_gap {
+            if !self.keeping_gap {
+                // A block pressed on another holds the hand above its command (by 1-3 mm):
+                // start from where the hand is, or the first steps only unload the press.
+                self.keeping_gap = true;
+                self.trim.z = tcp.z - planned.z;
+            }
+            self.trim.z += keep.correction(world);
+        }
+        let p = planned + self.trim;
         let r = from_r.slerp(w.rotation, t);
         if self.step_in_waypoint >= w.steps + w.hold {
             self.index += 1;

@@ -28,6 +28,62 @@ pub struct Waypoint {
     /// Leave this waypoint early, from wherever the hand is, once the part would coast on
     /// past its goal untouched.
     pub release: Option<Release>,
+    /// Hold the carried block this far above another while following this waypoint, by
+    /// measuring the gap every step and moving the hand's height to match.
+    pub keep_gap: Option<KeepGap>,
+}
+
+/// "Hold the block just off the other one": the gap an unstacked block must keep is under a
+/// millimetre (the checks count closer as touching), less than the hand's height error with
+/// a block gripped and pressed on another (1-3 mm), so it is kept by feedback, not planned.
+#[derive(Debug, Clone, Copy)]
+pub struct KeepGap {
+    /// The carried block.
+    pub block: usize,
+    /// The block it is held above.
+    pub below: usize,
+    /// The gap to keep between its bottom and the other's top (m).
+    pub gap: f32,
+}
+
+/// How much of the gap's error the hand's height moves by per control step (the servo runs
+/// about two steps behind: more overshoots).
+const GAP_GAIN: f32 = 0.4;
+/// The most the hand's height moves per control step to keep a gap (m).
+const GAP_STEP: f32 = 0.001;
+
+impl KeepGap {
+    /// The gap now: the least height of the carried block's bottom face over the other's top,
+    /// where one is over the other (a 5 x 5 grid over the bottom face, measured in the other
+    /// block's frame: a block gripped by its sides pivots between the fingers as the hand
+    /// starts to move, and its trailing end rises off the other first). `None` once it is off.
+    pub fn gap(&self, world: &World) -> Option<f32> {
+        let (a, b) = (world.block_pose(self.block), world.block_pose(self.below));
+        let (ea, eb) = (
+            world.block_half_extents(self.block),
+            world.block_half_extents(self.below),
+        );
+        let to_b = b.rotation.inverse();
+        let steps = [-1.0f32, -0.5, 0.0, 0.5, 1.0];
+        steps
+            .iter()
+            .flat_map(|&u| steps.iter().map(move |&v| (u, v)))
+            .map(|(u, v)| {
+                let local = Vector::new(u * ea[0], v * ea[1], -ea[2]);
+                to_b * (a.rotation * local + a.translation - b.translation)
+            })
+            .filter(|p| p.x.abs() <= eb[0] && p.y.abs() <= eb[1])
+            .map(|p| p.z - eb[2])
+            .reduce(f32::min)
+    }
+
+    /// The change in the hand's height this step, from the blocks' poses now (none once the
+    /// carried block is off the other).
+    pub fn correction(&self, world: &World) -> f32 {
+        self.gap(world).map_or(0.0, |g| {
+            (GAP_GAIN * (self.gap - g)).clamp(-GAP_STEP, GAP_STEP)
+        })
+    }
 }
 
 /// How many control steps the arm's servo runs behind its command (measured: about 1.7).
@@ -170,6 +226,7 @@ impl<'a> Planner<'a> {
             steps,
             hold,
             release: None,
+            keep_gap: None,
         });
     }
 
@@ -188,6 +245,13 @@ impl<'a> Planner<'a> {
         }
     }
 
+    /// Makes the last waypoint keep the carried block `gap` above another.
+    pub fn keep_gap_last(&mut self, keep: KeepGap) {
+        if let Some(w) = self.waypoints.last_mut() {
+            w.keep_gap = Some(keep);
+        }
+    }
+
     /// Sets the gripper where the hand is, then holds `hold` steps.
     pub fn set_gripper(&mut self, gripper: f32, hold: u32) {
         let (p, r) = self.end_pose();
@@ -198,6 +262,7 @@ impl<'a> Planner<'a> {
             steps: 1,
             hold,
             release: None,
+            keep_gap: None,
         });
     }
 

@@ -6,7 +6,7 @@ use playtable_sim::math::euler_from_quat;
 use playtable_sim::BodyRef;
 use rapier3d::math::{Rotation, Vector};
 
-use super::plan::{Planner, Release, CLOSE, OPEN};
+use super::plan::{KeepGap, Planner, Release, CLOSE, OPEN};
 use super::{down, wrap_near};
 
 /// How far from its end (m) the door may rest and still leave a compartment open enough for
@@ -24,10 +24,19 @@ const FINGER_PAD_CLEAR: f32 = 0.015;
 const UNSTACK_GAP: f32 = 0.0004;
 /// How far (m) an unstacked block is raised off the lower one before it slides off it.
 const UNSTACK_HOVER: f32 = 0.0005;
+/// The gap (m) an unstacked block keeps above the other while it slides off it, by feedback
+/// (`KeepGap`): half the 1 mm under which the checks count the two as touching.
+const UNSTACK_KEPT_GAP: f32 = 0.0005;
+/// Control steps an unstacked block is held off the other before it slides: the gap's
+/// feedback (`KeepGap`) takes about this long to lift a block pressed on the other.
+const UNSTACK_SETTLE: u32 = 8;
 /// How far (m) below the desk top an unstacked block is pressed as it lands beside the other.
 const UNSTACK_PRESS: f32 = 0.002;
 /// How far (m) an unstacked block is slid away from the other once it rests on the desk top.
 const UNSTACK_SLIDE: f32 = 0.012;
+/// Door boxes whose bottom is within this height (m) of the desk top can meet a block on the
+/// top or on another block there (two blocks stand 8 cm high).
+const LOW_DOOR_PART: f32 = 0.1;
 impl Planner<'_> {
     /// A block the hand touches.
     pub fn held_block(&self) -> Option<usize> {
@@ -193,6 +202,28 @@ impl Planner<'_> {
             .fold(f32::MAX, f32::min)
     }
 
+    /// The least distance in the desk plane from `p` to the door's boxes that come down to
+    /// within `LOW_DOOR_PART` of the desk top, where the door is now: its handle reaches 3 cm
+    /// in front of its plate and down to a block's height above the top, so a block slid
+    /// toward the door along the desk, or along a block it rests on, meets it (chain 96 of
+    /// CALVIN's list: an unstacked block slid into the handle, stuck on the lower block's
+    /// edge and left it in the air). `f32::MAX` without a door.
+    fn door_distance(&self, p: Vector) -> f32 {
+        let Some(link) = self.world.desk_frame_link("door_handle") else {
+            return f32::MAX;
+        };
+        self.world
+            .desk_link_boxes(link)
+            .iter()
+            .filter(|b| b.min[2] < self.desk.top_z + LOW_DOOR_PART)
+            .map(|b| {
+                let dx = (b.min[0] - p.x).max(p.x - b.max[0]).max(0.0);
+                let dy = (b.min[1] - p.y).max(p.y - b.max[1]).max(0.0);
+                dx.hypot(dy)
+            })
+            .fold(f32::MAX, f32::min)
+    }
+
     /// How far (x) to move a hand lying along x (or nearly) over block `i` in the cabinet
     /// toward the cabinet's middle, so that its ends clear the slanted housings beside the
     /// shelf (the cabinet's side faces), at most as far as the open fingers still straddle the
@@ -332,9 +363,12 @@ impl Planner<'_> {
     /// lift of either block) needs it resting then. Lifted off, it was in the hand in the air
     /// (11 of the 32 failed chains on CALVIN's list: "not resting on anything at the start").
     /// Gripped across the side that stays clear of `j` and turned onto `j`'s long axis, it is
-    /// slid off `j`'s top until its face is `UNSTACK_GAP` from `j`'s end, lowered down `j`'s
-    /// side onto the desk and slid away. Falls back to lifting it when neither end of `j` has
-    /// room on the desk top.
+    /// held `UNSTACK_KEPT_GAP` off `j` by feedback on the measured gap (`KeepGap`: closing the
+    /// fingers presses it on `j` and holds the hand millimetres above its command, so a
+    /// planned hover left it dragging `j`), slid off `j`'s top until its face is `UNSTACK_GAP`
+    /// from `j`'s end, lowered down `j`'s side onto the desk and slid away. Falls back to
+    /// lifting it when neither end of `j` (either axis of a square `j`) has room on the desk
+    /// top, the door's handle counted.
     pub fn unstack(&mut self, i: usize, j: usize, yaw0: f32) {
         use std::f32::consts::FRAC_PI_2;
         let world = self.world;
@@ -351,19 +385,19 @@ impl Planner<'_> {
         } else {
             yaw_j + FRAC_PI_2
         };
-        let turned = wrap_near(long_j, yaw, std::f32::consts::PI);
-        let u = Vector::new(turned.cos(), turned.sin(), 0.0);
-        let along_j = ej[0].max(ej[1]);
         let along_i = if (yaw - yaw_i).cos().abs() > 0.7 {
             ei[0]
         } else {
             ei[1]
         };
-        let reach = along_i + along_j + UNSTACK_GAP;
         let cj = pj.translation;
         let ci = pi.translation;
         let land_z = self.desk.top_z + ei[2];
-        let room = |s: f32| -> Option<f32> {
+        // The room at the end of `j` along `axis` on side `s` (+1, -1), where `i` lands and
+        // where it glides to; `None` where either lies off the desk top or in something.
+        let room = |axis: f32, along_j: f32, s: f32| -> Option<f32> {
+            let u = Vector::new(axis.cos(), axis.sin(), 0.0);
+            let reach = along_i + along_j + UNSTACK_GAP;
             let away = cj + u * (s * (reach + UNSTACK_SLIDE));
             let land = cj + u * (s * reach);
             [land, away]
@@ -371,25 +405,57 @@ impl Planner<'_> {
                 .map(|p| self.landing_room(i, j, Vector::new(p.x, p.y, land_z), along_i))
                 .try_fold(f32::MAX, |m, r| r.map(|r| m.min(r)))
         };
-        let side = [1.0f32, -1.0]
-            .into_iter()
-            .filter_map(|s| room(s).map(|r| (s, r)))
-            .max_by(|a, b| a.1.total_cmp(&b.1));
-        let Some((s, _)) = side else {
+        let best_side = |axis: f32, along_j: f32| {
+            [1.0f32, -1.0]
+                .into_iter()
+                .filter_map(|s| room(axis, along_j, s).map(|r| (axis, along_j, s, r)))
+                .max_by(|a, b| a.3.total_cmp(&b.3))
+        };
+        // A square `j` has no long axis: its other axis serves as well when neither end of
+        // the first has room (chain 96: one end at the desk's front edge, the other at the
+        // door's handle). Off a long `j`'s side instead, `i` landed tilted against it when it
+        // turned in the grip on the way down (chains 67, 265): it is lifted off then.
+        let square = (ej[0] - ej[1]).abs() < 1e-3;
+        let chosen = best_side(long_j, ej[0].max(ej[1])).or_else(|| {
+            square
+                .then(|| best_side(long_j + FRAC_PI_2, ej[0]))
+                .flatten()
+        });
+        let Some((axis, along_j, s, _)) = chosen else {
             self.lift(i, yaw);
             return;
         };
+        // A square `i` is gripped across whichever pair of faces leaves the hand nearest the
+        // slide's axis, so that it turns on `j` by at most an eighth of a turn: turned up to
+        // a quarter, the rotation that came next failed in chains 268 and 559 of CALVIN's
+        // list (the only chains of the 1000 it changes).
+        let yaw = if (ei[0] - ei[1]).abs() < 1e-3 {
+            self.grasp_yaw(i, axis)
+        } else {
+            yaw
+        };
+        let turned = wrap_near(axis, yaw, std::f32::consts::PI);
+        // The way `i` slides off (along `turned`, one way or the other).
+        let dir = Vector::new(axis.cos(), axis.sin(), 0.0) * s;
+        let reach = along_i + along_j + UNSTACK_GAP;
         let at = self.grasp(i, yaw);
         let r = down(turned, 0.0);
         // Turned in place, still resting on `j`, then raised by less than the checks' 1 mm so
         // that it slides off without dragging `j` along (resting on it, it tipped `j` over).
         let hover = at + Vector::new(0.0, 0.0, UNSTACK_HOVER);
         self.go_slow(at, r, CLOSE, 2);
-        self.go_slow(hover, r, CLOSE, 2);
-        // Slid along `u` until its face is the gap from `j`'s (the hand grips the centre).
-        let offset = (ci - cj).dot(u);
-        let beside = hover + u * (s * reach - offset);
+        let keep = KeepGap {
+            block: i,
+            below: j,
+            gap: UNSTACK_KEPT_GAP,
+        };
+        self.go_slow(hover, r, CLOSE, UNSTACK_SETTLE);
+        self.keep_gap_last(keep);
+        // Slid along `dir` until its face is the gap from `j`'s (the hand grips the centre).
+        let offset = (ci - cj).dot(dir);
+        let beside = hover + dir * (reach - offset);
         self.go_slow(beside, r, CLOSE, 4);
+        self.keep_gap_last(keep);
         // Down `j`'s side onto the desk top, then away from `j` just off the desk (pressed on
         // it, it stuck and the fingers slid over it: the two kept touching and it replanned).
         let down_by = ci.z + UNSTACK_HOVER - land_z + UNSTACK_PRESS;
@@ -397,7 +463,7 @@ impl Planner<'_> {
         self.go_slow(low, r, CLOSE, 3);
         let glide = low + Vector::new(0.0, 0.0, UNSTACK_PRESS + UNSTACK_HOVER);
         self.go_slow(glide, r, CLOSE, 1);
-        self.go_slow(glide + u * (s * UNSTACK_SLIDE), r, CLOSE, 2);
+        self.go_slow(glide + dir * UNSTACK_SLIDE, r, CLOSE, 2);
     }
 
     /// Where block `i` must move (in the desk plane) to turn clear of the blocks beside it:
@@ -448,6 +514,7 @@ impl Planner<'_> {
         }
         let mut room = (p.y - half - d.front_y).min(d.roof_y.min(d.door_plate_y) - p.y - half);
         room = room.min(self.top_obstacle_distance(p) - half);
+        room = room.min(self.door_distance(p) - half);
         for k in (0..self.world.num_blocks()).filter(|&k| k != i && k != j) {
             let c = self.world.block_pose(k).translation;
             let e = self.world.block_half_extents(k);

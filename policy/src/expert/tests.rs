@@ -681,3 +681,80 @@ fn an_unstacked_block_rests_on_the_desk_when_it_leaves_the_other() {
     );
     until_done(&mut w, &mut s, "push_pink_block_right");
 }
+
+#[test]
+fn a_block_pressed_on_the_other_by_the_grip_is_held_just_off_it_as_it_slides() {
+    // Chain 481 of CALVIN's list: red stacked on blue. Closing the fingers pressed red 1.3 mm
+    // into blue and held the hand 1.8 mm above its command, so a hover planned 0.5 mm up left
+    // red resting on blue: the slide dragged blue, tipped it, and red left it in the air. With
+    // the gap measured and kept, blue stays level and red rests on the desk.
+    let state = SymState {
+        led: 1,
+        lightbulb: 0,
+        slider: Slider::Right,
+        drawer: Drawer::Open,
+        red_block: Place::SliderLeft,
+        blue_block: Place::Table,
+        pink_block: Place::SliderRight,
+        grasped: 0,
+    };
+    let (mut w, mut s) = after_tasks(&state, &["lift_red_block_slider", "stack_block"]);
+    let t = TaskTable::bundled().get("unstack_block").unwrap();
+    let start = w.snapshot();
+    s.reset();
+    let mut blue_top = 0.0f32;
+    for _ in 0..360 {
+        step_once(&mut w, &mut s, &t.instruction);
+        blue_top = blue_top.max(block_z(&w, 1));
+        if done("unstack_block", &start, &w.snapshot()) {
+            break;
+        }
+    }
+    assert!(blue_top < 0.461, "blue rose to z {blue_top} (tipped)");
+    let red = &w.snapshot().blocks[0];
+    let on: Vec<String> = red.contacts.iter().map(|c| c.to_string()).collect();
+    assert!(
+        on.iter().any(|c| c == "desk/base_link"),
+        "red touches {on:?}"
+    );
+    until_done(&mut w, &mut s, "push_red_block_left");
+}
+
+#[test]
+fn an_unstack_does_not_slide_the_block_into_the_doors_handle() {
+    // Chain 96 of CALVIN's list: pink stacked on blue near the desk's front edge, the door's
+    // handle 3 cm in front of its plate on the other side. Slid along blue toward the handle,
+    // pink met it, stuck on blue's edge and left blue in the air. Blue is square: slid off
+    // along its other axis, pink lands on the desk and can be pushed.
+    let state = SymState {
+        led: 1,
+        lightbulb: 0,
+        slider: Slider::Right,
+        drawer: Drawer::Closed,
+        red_block: Place::SliderLeft,
+        blue_block: Place::Table,
+        pink_block: Place::Table,
+        grasped: 0,
+    };
+    let (mut w, mut s) = after_tasks(
+        &state,
+        &["lift_pink_block_table", "stack_block", "turn_on_lightbulb"],
+    );
+    let mut met_door = false;
+    let t = TaskTable::bundled().get("unstack_block").unwrap();
+    let start = w.snapshot();
+    s.reset();
+    for _ in 0..360 {
+        step_once(&mut w, &mut s, &t.instruction);
+        let now = w.snapshot();
+        met_door |= now.blocks[2]
+            .contacts
+            .iter()
+            .any(|c| c.to_string() == "desk/slide_link");
+        if matches!(t.check.evaluate(&start, &now).unwrap(), Verdict::Done) {
+            break;
+        }
+    }
+    assert!(!met_door, "pink touched the door");
+    until_done(&mut w, &mut s, "push_pink_block_left");
+}
