@@ -8,10 +8,10 @@
 # succeeds; the vision model also fails it when the images change their look (a texture or a
 # draw-order change took the vision model before from 0.72 to 0.24 unnoticed).
 #   GATE_CHAINS  chains for the state model (default 64: about 2 minutes in a debug build on 2 cores)
-#   GATE_AVG_LEN its gate (default 2.0; the model scores 2.469 there, baselines/README.md)
+#   GATE_AVG_LEN its gate (default 2.0; the model scores 2.391 there, baselines/README.md)
 #   GATE_VISION_CHAINS  chains for the vision model, both cameras rendered (default 32: about
 #                       a minute in a debug build on 2 cores)
-#   GATE_VISION_AVG_LEN its gate (default 1.0; the model scores 1.281 there)
+#   GATE_VISION_AVG_LEN its gate (default 1.0; the model scores 1.219 there)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 target="${CARGO_TARGET_DIR:-$PWD/target}"
