@@ -522,17 +522,39 @@ fn the_desk_geometry_is_measured_from_the_scene() {
 /// Runs `Scripted` on `task` as an evaluation does (its instruction, its plan, replanning
 /// included) until the task's check passes; the robot's contacts then.
 fn until_done(w: &mut World, s: &mut Scripted, task: &str) -> Vec<String> {
+    until_done_watching(w, s, task, |_| {})
+}
+
+/// `until_done`, calling `watch` with the world after every step.
+fn until_done_watching(
+    w: &mut World,
+    s: &mut Scripted,
+    task: &str,
+    mut watch: impl FnMut(&World),
+) -> Vec<String> {
     let t = TaskTable::bundled().get(task).unwrap();
     let start = w.snapshot();
     s.reset();
     for _ in 0..360 {
         step_once(w, s, &t.instruction);
+        watch(w);
         let now = w.snapshot();
         if matches!(t.check.evaluate(&start, &now).unwrap(), Verdict::Done) {
             return now.robot_contacts.iter().map(|c| c.to_string()).collect();
         }
     }
     panic!("{task} not done in 360 steps");
+}
+
+/// Asserts that block `i` rests on the desk top (touches its `base_link`).
+fn assert_on_desk(w: &World, i: usize) {
+    let b = &w.snapshot().blocks[i];
+    let on: Vec<String> = b.contacts.iter().map(|c| c.to_string()).collect();
+    assert!(
+        on.iter().any(|c| c == "desk/base_link"),
+        "{} touches {on:?}",
+        b.name
+    );
 }
 
 /// Scene D reset to CALVIN's start of `state`, with `tasks` done in turn by `Scripted` as a
@@ -673,12 +695,7 @@ fn an_unstacked_block_rests_on_the_desk_when_it_leaves_the_other() {
         &state,
         &["lift_pink_block_table", "stack_block", "unstack_block"],
     );
-    let pink = &w.snapshot().blocks[2];
-    let on: Vec<String> = pink.contacts.iter().map(|c| c.to_string()).collect();
-    assert!(
-        on.iter().any(|c| c == "desk/base_link"),
-        "pink touches {on:?}"
-    );
+    assert_on_desk(&w, 2);
     until_done(&mut w, &mut s, "push_pink_block_right");
 }
 
@@ -699,24 +716,12 @@ fn a_block_pressed_on_the_other_by_the_grip_is_held_just_off_it_as_it_slides() {
         grasped: 0,
     };
     let (mut w, mut s) = after_tasks(&state, &["lift_red_block_slider", "stack_block"]);
-    let t = TaskTable::bundled().get("unstack_block").unwrap();
-    let start = w.snapshot();
-    s.reset();
     let mut blue_top = 0.0f32;
-    for _ in 0..360 {
-        step_once(&mut w, &mut s, &t.instruction);
-        blue_top = blue_top.max(block_z(&w, 1));
-        if done("unstack_block", &start, &w.snapshot()) {
-            break;
-        }
-    }
+    until_done_watching(&mut w, &mut s, "unstack_block", |w| {
+        blue_top = blue_top.max(block_z(w, 1));
+    });
     assert!(blue_top < 0.461, "blue rose to z {blue_top} (tipped)");
-    let red = &w.snapshot().blocks[0];
-    let on: Vec<String> = red.contacts.iter().map(|c| c.to_string()).collect();
-    assert!(
-        on.iter().any(|c| c == "desk/base_link"),
-        "red touches {on:?}"
-    );
+    assert_on_desk(&w, 0);
     until_done(&mut w, &mut s, "push_red_block_left");
 }
 
@@ -741,20 +746,12 @@ fn an_unstack_does_not_slide_the_block_into_the_doors_handle() {
         &["lift_pink_block_table", "stack_block", "turn_on_lightbulb"],
     );
     let mut met_door = false;
-    let t = TaskTable::bundled().get("unstack_block").unwrap();
-    let start = w.snapshot();
-    s.reset();
-    for _ in 0..360 {
-        step_once(&mut w, &mut s, &t.instruction);
-        let now = w.snapshot();
-        met_door |= now.blocks[2]
+    until_done_watching(&mut w, &mut s, "unstack_block", |w| {
+        met_door |= w.snapshot().blocks[2]
             .contacts
             .iter()
             .any(|c| c.to_string() == "desk/slide_link");
-        if matches!(t.check.evaluate(&start, &now).unwrap(), Verdict::Done) {
-            break;
-        }
-    }
+    });
     assert!(!met_door, "pink touched the door");
     until_done(&mut w, &mut s, "push_pink_block_left");
 }
