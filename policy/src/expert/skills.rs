@@ -128,14 +128,16 @@ impl Planner<'_> {
             // met the incline and the fingers closed over the block's top: 17 of the 18
             // failed `lift_pink_block_slider` in the 1000 chains, the big block turned ~18°
             // beside the right housing). Turned across the block's side as it lies, the open
-            // fingers leave room to shift the hand clear, if its corners clear the back wall.
+            // fingers leave room to shift the hand clear, if its corners clear the back wall;
+            // or, where neither grasp clears it, nearer clear than along x (chain 674 of
+            // CALVIN's list: 1.6 mm short turned, 9 mm along x, whose end met the housing).
             let turned = candidates
                 .iter()
                 .map(|a| wrap_near(*a, FRAC_PI_2, PI))
                 .min_by(|a, b| (a - FRAC_PI_2).abs().total_cmp(&(b - FRAC_PI_2).abs()))
                 .unwrap_or(FRAC_PI_2);
             if !self.housing_fits(i, FRAC_PI_2)
-                && self.housing_fits(i, turned)
+                && self.housing_short(i, turned) < self.housing_short(i, FRAC_PI_2)
                 && self.clears_back_wall(i, turned)
             {
                 return wrap_near(turned, along_x, PI);
@@ -240,6 +242,13 @@ impl Planner<'_> {
     fn housing_fits(&self, i: usize, yaw: f32) -> bool {
         let (wanted, room) = self.housing_need(i, yaw);
         wanted.abs() <= room
+    }
+
+    /// How much further (m) than the open fingers allow a hand at `yaw` over block `i` would
+    /// have to move to clear the housings (0 when it fits).
+    fn housing_short(&self, i: usize, yaw: f32) -> f32 {
+        let (wanted, room) = self.housing_need(i, yaw);
+        (wanted.abs() - room).max(0.0)
     }
 
     /// The shift (x) that would clear the housings for a hand at `yaw` over block `i`, and the

@@ -755,3 +755,31 @@ fn an_unstack_does_not_slide_the_block_into_the_doors_handle() {
     assert!(!met_door, "pink touched the door");
     until_done(&mut w, &mut s, "push_pink_block_left");
 }
+
+#[test]
+fn a_block_turned_in_the_cabinet_is_gripped_the_way_that_comes_nearest_clearing_the_housing() {
+    // Chain 674 of CALVIN's list: pink rests 12° off the cabinet's axis near its right housing.
+    // Neither grasp lets the hand clear the housing with the open fingers still around pink;
+    // along x, the hand's end came down on the housing 2.8 cm above the grasp and the fingers
+    // shot pink along the shelf. Turned to pink's side, it is 1.6 mm short, not 9, and lifts.
+    let state = SymState {
+        led: 1,
+        lightbulb: 1,
+        slider: Slider::Left,
+        drawer: Drawer::Open,
+        red_block: Place::Table,
+        blue_block: Place::SliderLeft,
+        pink_block: Place::SliderRight,
+        grasped: 0,
+    };
+    let (mut w, mut s) = after_tasks(
+        &state,
+        &[
+            "push_into_drawer",
+            "lift_red_block_drawer",
+            "place_in_slider",
+            "close_drawer",
+        ],
+    );
+    until_done(&mut w, &mut s, "lift_pink_block_slider");
+}
