@@ -6,6 +6,10 @@ use rapier3d::math::Vector;
 
 use super::plan::Planner;
 
+/// Room kept between a block put in front of another on the shelf and that one's front face
+/// (m): the fingers gripping either close along x and are 2 cm wide along y, so they miss it.
+const FRONT_GAP: f32 = 0.007;
+
 impl Planner<'_> {
     /// The middle of the part of the drawer's floor that is out from under the desk top: a
     /// drawer just past the threshold shows only 10 cm of it, and its centre is still under
@@ -48,10 +52,13 @@ impl Planner<'_> {
             ],
             (None, None) => return self.end_pose().0,
         };
-        let others: Vec<(f32, f32)> = (0..world.num_blocks())
+        let on_shelf: Vec<usize> = (0..world.num_blocks())
             .filter(|&i| Some(i) != held)
             .filter(|&i| desk.on_shelf(world.block_pose(i).translation.to_array()))
-            .map(|i| (world.block_pose(i).translation.x, self.half_x(i)))
+            .collect();
+        let others: Vec<(f32, f32)> = on_shelf
+            .iter()
+            .map(|&i| (world.block_pose(i).translation.x, self.half_x(i)))
             .collect();
         let held_half = held.map(|i| self.half_x(i)).unwrap_or(0.02);
         // Room kept between a finger's place beside a block and the next block: from a
@@ -98,12 +105,29 @@ impl Planner<'_> {
             x = pick(&slack);
             if slack(x) < 0.0 {
                 // No room beside the block already there (one at the spot leaves none in D):
-                // put this one in front of it, at the sampling box's front edge less 5 mm,
-                // 7 mm clear of a block at the spot; the fingers gripping either one close
-                // along x and are 2 cm wide along y, so they miss the other (1000 chains:
-                // lifts of the blue block from the cabinet 149/166 -> 163/166).
+                // put this one in front of it, at the sampling box's front edge less 5 mm
+                // (1000 chains: lifts of the blue block from the cabinet 149/166 ->
+                // 163/166), or further forward, so that the held block, as it is carried,
+                // keeps `FRONT_GAP` from the front face of every block on the shelf it
+                // would meet; its centre stays over the shelf. (A block at the spot lying
+                // along y reaches 2.5 cm nearer than one along x: the held block came down
+                // on its front edge, tipped onto its side and stopped the next lift, chains
+                // 614 and 952 of CALVIN's list.) Nearer the front it can stand where the
+                // door's plate, sloping back over the shelf, sweeps it when the door slides
+                // over it (chain 670): of the two, a tipped block fails more chains (on
+                // CALVIN's list, `--vary` and `swapped`: 8 gained, 4 lost).
                 x = pick(&|c: f32| (c - door_x).abs() - desk.door_half_width - door_room);
-                y = b.min[1] - 0.005;
+                let held_half_y = held.map(|i| self.half_y(i)).unwrap_or(0.02);
+                let front = on_shelf
+                    .iter()
+                    .filter(|&&i| {
+                        (world.block_pose(i).translation.x - x).abs() < self.half_x(i) + held_half
+                    })
+                    .map(|&i| world.block_pose(i).translation.y - self.half_y(i))
+                    .fold(f32::MAX, f32::min);
+                y = (b.min[1] - 0.005)
+                    .min(front - held_half_y - FRONT_GAP)
+                    .max(desk.roof_y + 0.002);
             }
         }
         Vector::new(x, y, p[2] + 0.008)

@@ -783,3 +783,30 @@ fn a_block_turned_in_the_cabinet_is_gripped_the_way_that_comes_nearest_clearing_
     );
     until_done(&mut w, &mut s, "lift_pink_block_slider");
 }
+
+#[test]
+fn a_block_put_in_front_of_one_lying_along_the_shelf_stays_clear_of_it() {
+    // Chain 952 of CALVIN's list: pink stands at the left compartment's spot turned along y,
+    // so its front face is 2.5 cm nearer than a block lying along x. Put at the usual spot in
+    // front of it, blue came down on pink's front edge, tipped onto its side, and pink could
+    // not be lifted out past it.
+    let state = SymState {
+        led: 0,
+        lightbulb: 1,
+        slider: Slider::Right,
+        drawer: Drawer::Closed,
+        red_block: Place::Table,
+        blue_block: Place::Table,
+        pink_block: Place::SliderLeft,
+        grasped: 0,
+    };
+    let (mut w, mut s) = after_tasks(&state, &["lift_blue_block_table", "place_in_slider"]);
+    let e = euler_from_quat(w.block_pose(1).rotation);
+    assert!(
+        e[0].abs() < 0.1 && e[1].abs() < 0.1,
+        "blue tipped: roll {} pitch {}",
+        e[0],
+        e[1]
+    );
+    until_done(&mut w, &mut s, "lift_pink_block_slider");
+}
