@@ -28,7 +28,7 @@ use playtable_sim::{Action, Orientation, TaskTable};
 use rapier3d::math::{Rotation, Vector};
 
 use crate::{Observation, Policy};
-use plan::{Planner, Waypoint, OPEN};
+use plan::{reach_correction, Planner, Waypoint, OPEN};
 
 /// The scripted expert.
 pub struct Scripted {
@@ -54,6 +54,11 @@ pub struct Scripted {
     trim: Vector,
     /// Whether a waypoint of this plan has started keeping a gap.
     keeping_gap: bool,
+    /// What the plan's positions are moved by to correct the hand's reach
+    /// (`Waypoint::reach`); zero in a new plan and after the waypoint that undoes it.
+    reach_trim: Vector,
+    /// The TCP at the last step.
+    last_tcp: Vector,
 }
 
 impl Default for Scripted {
@@ -102,6 +107,8 @@ impl Scripted {
             settled: 0,
             trim: Vector::ZERO,
             keeping_gap: false,
+            reach_trim: Vector::ZERO,
+            last_tcp: Vector::ZERO,
         }
     }
 
@@ -173,6 +180,7 @@ impl Policy for Scripted {
             self.planned = true;
             self.trim = Vector::ZERO;
             self.keeping_gap = false;
+            self.reach_trim = Vector::ZERO;
             self.from = (
                 world.robot.target_position,
                 quat_from_euler(world.robot.target_euler),
@@ -259,11 +267,28 @@ impl Policy for Scripted {
             }
             self.trim.z += keep.correction(world);
         }
-        let p = planned + self.trim;
+        // A reach correction is made on `reach` waypoints, kept while the hand stays where it
+        // was made and undone along the next waypoint that moves the hand.
+        let moves = w.position != from_p;
+        if w.reach {
+            let travel = w.position - from_p;
+            let along = Vector::new(travel.x, travel.y, 0.0).normalize_or_zero();
+            self.reach_trim = reach_correction(self.reach_trim, planned, tcp, self.last_tcp, along);
+        }
+        self.last_tcp = tcp;
+        let reach = if w.reach || !moves {
+            self.reach_trim
+        } else {
+            self.reach_trim * (1.0 - t)
+        };
+        let p = planned + self.trim + reach;
         let r = from_r.slerp(w.rotation, t);
         if self.step_in_waypoint >= w.steps + w.hold {
             self.index += 1;
             self.step_in_waypoint = 0;
+            if !w.reach && moves {
+                self.reach_trim = Vector::ZERO;
+            }
         }
         self.last_cmd = (p, r);
         abs(p, r, w.gripper)

@@ -31,6 +31,9 @@ pub struct Waypoint {
     /// Hold the carried block this far above another while following this waypoint, by
     /// measuring the gap every step and moving the hand's height to match.
     pub keep_gap: Option<KeepGap>,
+    /// Close the hand's horizontal error on the way to and at this waypoint by feedback
+    /// (`reach_correction`): the IK can settle centimetres short where a grasp must land.
+    pub reach: bool,
 }
 
 /// "Hold the block just off the other one": the gap an unstacked block must keep is under a
@@ -83,6 +86,57 @@ impl KeepGap {
         self.gap(world).map_or(0.0, |g| {
             (GAP_GAIN * (self.gap - g)).clamp(-GAP_STEP, GAP_STEP)
         })
+    }
+}
+
+// "Get the hand where the grasp is": CALVIN's IK pulls toward its rest pose on every
+// iteration, and from some postures it settles centimetres short of a still target (a grasp
+// at the left compartment's back, x -0.24, y 0.09, the hand along x: the TCP rested at
+// y 0.060, the fingers closed in front of the block). Waypoints marked `reach` move the
+// command by the part of the horizontal error beyond `REACH_DEADBAND`, a share per step;
+// the correction is held while the hand stays where it was made and undone along the next
+// waypoint that moves it.
+
+/// The horizontal error (m) the hand is left with uncorrected: the IK's usual shortfall at a
+/// still target is under 2 mm, and within this the plans stay as they are.
+const REACH_DEADBAND: f32 = 0.004;
+/// How much of the error beyond the deadband the command moves by per control step (the
+/// servo runs about two steps behind: more overshoots).
+const REACH_GAIN: f32 = 0.2;
+/// The most the command moves per control step to correct the reach (m).
+const REACH_STEP: f32 = 0.002;
+/// The largest correction (m): a hand held back by something it touches is not pushed on.
+const REACH_MAX: f32 = 0.025;
+
+/// How far (m) the TCP must have come toward the planned position in the last step for the
+/// correction to wait: the IK answers a moved command late (from some postures 10 steps and
+/// more, then all at once), and a correction grown meanwhile overshoots.
+const REACH_PROGRESS: f32 = 0.001;
+
+/// The reach correction after one more step: `trim` moved toward closing the horizontal
+/// error between the planned position and the TCP (at `tcp`, and at `last` a step before),
+/// across `along` (the waypoint's horizontal direction of travel, zero when it only holds
+/// or goes up or down): along its travel the hand runs behind its command by the servo's
+/// lag, which is not a miss.
+pub fn reach_correction(
+    trim: Vector,
+    planned: Vector,
+    tcp: Vector,
+    last: Vector,
+    along: Vector,
+) -> Vector {
+    let flat = |v: Vector| Vector::new(v.x, v.y, 0.0);
+    let miss = flat(planned - tcp);
+    let miss = miss - along * miss.dot(along);
+    let beyond = miss.length() - REACH_DEADBAND;
+    if beyond <= 0.0 || flat(tcp - last).dot(miss.normalize()) > REACH_PROGRESS {
+        return trim;
+    }
+    let next = trim + miss.normalize() * (REACH_GAIN * beyond).min(REACH_STEP);
+    if next.length() > REACH_MAX {
+        next * (REACH_MAX / next.length())
+    } else {
+        next
     }
 }
 
@@ -227,6 +281,7 @@ impl<'a> Planner<'a> {
             hold,
             release: None,
             keep_gap: None,
+            reach: false,
         });
     }
 
@@ -252,6 +307,13 @@ impl<'a> Planner<'a> {
         }
     }
 
+    /// Makes the last waypoint close the hand's horizontal error by feedback (`Reach`).
+    pub fn reach_last(&mut self) {
+        if let Some(w) = self.waypoints.last_mut() {
+            w.reach = true;
+        }
+    }
+
     /// Sets the gripper where the hand is, then holds `hold` steps.
     pub fn set_gripper(&mut self, gripper: f32, hold: u32) {
         let (p, r) = self.end_pose();
@@ -263,6 +325,7 @@ impl<'a> Planner<'a> {
             hold,
             release: None,
             keep_gap: None,
+            reach: false,
         });
     }
 

@@ -12,6 +12,8 @@ use super::{down, wrap_near};
 /// How far from its end (m) the door may rest and still leave a compartment open enough for
 /// a grasp: a finished push rests there exactly.
 const UNCOVERED: f32 = 0.02;
+/// How far past the door's end (m) the push that uncovers a compartment aims.
+const UNCOVER_PAST: f32 = 0.03;
 /// Below this width (m) the fingers hold nothing between them.
 const EMPTY_FINGERS: f32 = 0.01;
 /// Room (m) a turned hand keeps from the cabinet's back wall.
@@ -317,7 +319,7 @@ impl Planner<'_> {
         // The door at its low end leaves the left compartment open (see `cabinet_spot`).
         let delta = if p.x < mid { lo - q } else { hi - q };
         if delta.abs() > UNCOVERED {
-            self.move_door(delta);
+            self.push_door(delta, UNCOVER_PAST);
         }
     }
 
@@ -345,7 +347,8 @@ impl Planner<'_> {
     /// Grasp block `i` where it lies, with the given yaw; the grip point.
     pub fn grasp(&mut self, i: usize, yaw: f32) -> Vector {
         let mut c = self.world.block_pose(i).translation;
-        if c.y > self.desk.roof_y {
+        let in_cabinet = c.y > self.desk.roof_y;
+        if in_cabinet {
             // Deep in the cabinet, grip the block's front part: the hand stays clear of the
             // back wall and what stands on it.
             c.y = c.y.min(self.desk.deep_grip_y);
@@ -354,8 +357,14 @@ impl Planner<'_> {
         let r = down(yaw, 0.0);
         let t = self.tuning;
         self.approach(Vector::new(c.x, c.y, c.z + t.approach_height), r, OPEN);
+        if in_cabinet {
+            self.reach_last();
+        }
         let at = Vector::new(c.x, c.y, c.z + t.grip_above_centre);
         self.go_slow(at, r, OPEN, 4);
+        if in_cabinet {
+            self.reach_last();
+        }
         self.set_gripper(CLOSE, 6);
         at
     }
@@ -780,6 +789,12 @@ impl Planner<'_> {
 
     /// Push the door by its handle's side by `delta`.
     pub fn move_door(&mut self, delta: f32) {
+        self.push_door(delta, 0.0);
+    }
+
+    /// Push the door by its handle's side by `delta`, an empty hand aiming `past` (m) beyond
+    /// the door's end.
+    fn push_door(&mut self, delta: f32, past: f32) {
         let h = self.frame("door_handle");
         let r = down(std::f32::consts::FRAC_PI_2, 0.0);
         let side = if delta > 0.0 { 1.0 } else { -1.0 };
@@ -798,11 +813,7 @@ impl Planner<'_> {
         } else {
             let q = self.world.scene_obs()[0];
             let [lo, hi] = self.world.part_ranges()[0];
-            if delta > 0.0 {
-                hi - q
-            } else {
-                q - lo
-            }
+            (if delta > 0.0 { hi - q } else { q - lo }) + past
         };
         let end = start - Vector::new(side * travel, 0.0, 0.0);
         let retreat = Vector::new(side * 0.03, -0.04, 0.10);

@@ -810,3 +810,75 @@ fn a_block_put_in_front_of_one_lying_along_the_shelf_stays_clear_of_it() {
     );
     until_done(&mut w, &mut s, "lift_pink_block_slider");
 }
+
+#[test]
+fn a_grasp_the_ik_settles_short_of_is_reached_by_feedback() {
+    // Chain 144 of CALVIN's list: after the door is pushed past its end to uncover the left
+    // compartment, the arm comes to red at its back (x -0.24, y 0.09) with the shoulder
+    // straight (joint 2 near 0, joints 1 and 3 in line), where CALVIN's IK settles 3 cm short
+    // of the grasp in y and 2 cm high: the fingers closed in front of the block, touching
+    // nothing. Corrected, the hand comes 8 mm nearer (the IK gives little even to a command
+    // moved 2.5 cm), enough for the fingers to close on red's front part.
+    let state = SymState {
+        led: 0,
+        lightbulb: 0,
+        slider: Slider::Left,
+        drawer: Drawer::Open,
+        red_block: Place::SliderLeft,
+        blue_block: Place::SliderRight,
+        pink_block: Place::Table,
+        grasped: 0,
+    };
+    let (mut w, mut s) = after_tasks(
+        &state,
+        &[
+            "rotate_pink_block_right",
+            "close_drawer",
+            "move_slider_right",
+        ],
+    );
+    let want = w.block_pose(0).translation;
+    let mut first_touch = None;
+    until_done_watching(&mut w, &mut s, "lift_red_block_slider", |w| {
+        if first_touch.is_none() && touches(w, 0) {
+            first_touch = Some(Vector::from_slice(&w.robot_obs()[0..3]));
+        }
+    });
+    let tcp = first_touch.expect("the hand never touched red");
+    assert!(
+        want.y - tcp.y < 0.03,
+        "the fingers first met red with the TCP at y {:.3}, the block at {:.3}",
+        tcp.y,
+        want.y
+    );
+}
+
+#[test]
+fn the_reach_correction_waits_inside_its_deadband_and_while_the_hand_comes() {
+    use super::plan::reach_correction;
+    let planned = Vector::new(-0.24, 0.09, 0.47);
+    let zero = Vector::ZERO;
+    // Within 4 mm: nothing.
+    let near = planned - Vector::new(0.0, 0.003, 0.0);
+    assert_eq!(reach_correction(zero, planned, near, near, zero), zero);
+    // 3 cm short and still: the command moves toward the miss, by at most 2 mm a step.
+    let short = planned - Vector::new(0.0, 0.03, 0.01);
+    let t = reach_correction(zero, planned, short, short, zero);
+    assert!(
+        t.x.abs() < 1e-6 && t.z == 0.0 && t.y > 0.0 && t.y <= 0.002 + 1e-6,
+        "{t:?}"
+    );
+    // The same miss with the hand coming 2 mm a step: it waits.
+    let last = short - Vector::new(0.0, 0.002, 0.0);
+    assert_eq!(reach_correction(t, planned, short, last, zero), t);
+    // Held back for good: it stops growing at 2.5 cm.
+    let mut trim = zero;
+    for _ in 0..100 {
+        trim = reach_correction(trim, planned, short, short, zero);
+    }
+    assert!((trim.length() - 0.025).abs() < 1e-5, "{trim:?}");
+    // Moving along y, the hand's lag behind its command along y is no miss; across it is.
+    let behind = planned - Vector::new(0.01, 0.03, 0.0);
+    let t = reach_correction(zero, planned, behind, behind, Vector::Y);
+    assert!(t.y == 0.0 && t.x > 0.0, "{t:?}");
+}
