@@ -166,6 +166,10 @@ pub struct Release {
     /// Whether the hand sits between two of the part's faces (behind a drawer's handle bar, in
     /// front of its panel), so that it must move on with the part when it lets go.
     pub in_gap: bool,
+    /// The check's threshold (a value of the watched joint), for a part that must not cross
+    /// it still touched: a pushed block, which the next subtask may need untouched. `None`
+    /// for parts that may.
+    pub untouched_past: Option<f32>,
 }
 
 impl Release {
@@ -182,7 +186,17 @@ impl Release {
         } else {
             0.0
         };
-        v > 0.0 && v * v / (2.0 * self.decel) + driven >= left
+        let coast = v * v / (2.0 * self.decel);
+        // Driven one more step, the part would cross the threshold touched (at 12-13 mm a
+        // step a block coasts 14-17 mm, so a push decided by the goal alone crossed touched
+        // when the goal was 14-18 mm off a step before: chains 175 and 500 of CALVIN's list,
+        // a `push_into_drawer` next): let go now if it still coasts over the threshold,
+        // if not past the goal's margin.
+        let crosses_driven = self.untouched_past.is_some_and(|t| {
+            let to_threshold = (t - q) * self.dir;
+            to_threshold < v && coast >= to_threshold
+        });
+        v > 0.0 && (coast + driven >= left || crosses_driven)
     }
 
     /// How far a part let go at `v` per step coasts in the next `steps` steps.

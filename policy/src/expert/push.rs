@@ -61,7 +61,7 @@ impl Planner<'_> {
         // right after a push needs it untouched; 11 of 136 failed on CALVIN's list).
         let goal = c.x + dx + sign * PUSH_RELEASE_MARGIN;
         let Some(b) = blocking else {
-            self.slide(i, Vector::X * sign, distance, Some(goal));
+            self.slide(i, Vector::X * sign, distance, Some((goal, c.x + dx)));
             return;
         };
         // How far it slides before it would touch the obstacle.
@@ -74,7 +74,12 @@ impl Planner<'_> {
         let room_behind = behind + hy + PUSH_BAND_ROOM <= self.desk.door_plate_y;
         if short > dx.abs() + PUSH_SHORT_MARGIN || !room_behind {
             // Far enough short of it (or nowhere else to go: the subtask fails honestly).
-            self.slide(i, Vector::X * sign, short.min(distance), Some(goal));
+            self.slide(
+                i,
+                Vector::X * sign,
+                short.min(distance),
+                Some((goal, c.x + dx)),
+            );
         } else {
             self.slide(i, Vector::Y, behind - c.y, None);
         }
@@ -83,9 +88,10 @@ impl Planner<'_> {
     /// Slide block `i` by `distance` along the horizontal unit `dir`: the closed fingers,
     /// the hand lying along x, come down beside the block's far side from `dir` just above
     /// the surface it rests on, push it through at half speed and back off upwards. With
-    /// `release` (an x the block must pass), the hand stops as soon as the block would slide
-    /// past it by itself.
-    fn slide(&mut self, i: usize, dir: Vector, distance: f32, release: Option<f32>) {
+    /// `release` (an x the block must pass, and the check's threshold, which it must not
+    /// cross still touched), the hand stops as soon as the block would slide past it by
+    /// itself.
+    fn slide(&mut self, i: usize, dir: Vector, distance: f32, release: Option<(f32, f32)>) {
         use std::f32::consts::{FRAC_PI_2, PI};
         let c = self.world.block_pose(i).translation;
         let along_x = dir.x.abs() > dir.y.abs();
@@ -117,7 +123,7 @@ impl Planner<'_> {
         }
         // Back off the block's face as the hand rises: its edge would lift with the fingertips.
         let retreat = Vector::new(0.0, 0.0, t.retreat_height) - dir * PUSH_GAP;
-        if let Some(goal) = release {
+        if let Some((goal, threshold)) = release {
             self.release_last(Release {
                 joint: 6 + 6 * i,
                 goal,
@@ -126,6 +132,7 @@ impl Planner<'_> {
                 retreat,
                 along: Vector::ZERO,
                 in_gap: false,
+                untouched_past: Some(threshold),
             });
         }
         self.go(end + retreat, r, CLOSE, 0);

@@ -782,6 +782,7 @@ impl Planner<'_> {
                 retreat,
                 along,
                 in_gap,
+                untouched_past: None,
             });
         }
         self.go(end + retreat, r, CLOSE, 30);

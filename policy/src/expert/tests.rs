@@ -129,6 +129,7 @@ fn a_release_waits_until_the_part_would_coast_past_its_goal() {
         retreat: Vector::ZERO,
         along: Vector::NEG_Y,
         in_gap: false,
+        untouched_past: None,
     };
     // 2 cm left at 5 mm/step coasts 12.5 mm: not yet; at 7 mm/step 24.5 mm: let go.
     assert!(!r.coasts_past(0.08, 0.005));
@@ -138,6 +139,22 @@ fn a_release_waits_until_the_part_would_coast_past_its_goal() {
     assert!(gap.coasts_past(0.08, 0.005) && !gap.coasts_past(0.08, 0.003));
     // Moving away from the goal never coasts there.
     assert!(!r.coasts_past(0.08, -0.01));
+    // A part that must not cross its threshold touched (at 0.09 here) is let go a step
+    // before the goal rule would: 11 mm from the threshold at 12 mm/step, one more step
+    // driven would carry it over; let go now, it coasts 72 mm by this decel, over it.
+    let pushed = Release {
+        untouched_past: Some(0.09),
+        goal: 0.2,
+        ..r
+    };
+    assert!(pushed.coasts_past(0.079, 0.012));
+    let free = Release {
+        untouched_past: None,
+        ..pushed
+    };
+    assert!(!free.coasts_past(0.079, 0.012));
+    // Farther than a step from it, the goal rule alone decides.
+    assert!(!pushed.coasts_past(0.06, 0.012));
     // Let go at 5 mm/step it coasts 4 + 3 + 2 + 1 mm in the next 4 steps, and no further.
     assert!((r.coast(0.005, 4) - 0.010).abs() < 1e-6);
     assert!((r.coast(0.005, 9) - 0.010).abs() < 1e-6);
@@ -881,4 +898,28 @@ fn the_reach_correction_waits_inside_its_deadband_and_while_the_hand_comes() {
     let behind = planned - Vector::new(0.01, 0.03, 0.0);
     let t = reach_correction(zero, planned, behind, behind, Vector::Y);
     assert!(t.y == 0.0 && t.x > 0.0, "{t:?}");
+}
+#[test]
+fn a_pushed_block_crosses_its_threshold_untouched() {
+    // Chain 175 of CALVIN's list: blue pushed left at 12-13 mm a step was 17 mm from the
+    // release's goal a step before it crossed the check's threshold, so the hand, deciding by
+    // the goal alone, still touched it when the push passed, and the `push_into_drawer` that
+    // followed could never start with it untouched.
+    let state = SymState {
+        led: 1,
+        lightbulb: 0,
+        slider: Slider::Left,
+        drawer: Drawer::Open,
+        red_block: Place::SliderLeft,
+        blue_block: Place::Table,
+        pink_block: Place::SliderRight,
+        grasped: 0,
+    };
+    let (mut w, mut s) = after_tasks(&state, &["turn_off_led"]);
+    let contacts = until_done(&mut w, &mut s, "push_blue_block_left");
+    assert!(
+        !contacts.iter().any(|c| c == "block1"),
+        "the hand touches {contacts:?} as the push passes"
+    );
+    until_done(&mut w, &mut s, "push_into_drawer");
 }
