@@ -91,7 +91,13 @@ impl Planner<'_> {
     /// `release` (an x the block must pass, and the check's threshold, which it must not
     /// cross still touched), the hand stops as soon as the block would slide past it by
     /// itself.
-    fn slide(&mut self, i: usize, dir: Vector, distance: f32, release: Option<(f32, f32)>) {
+    pub(super) fn slide(
+        &mut self,
+        i: usize,
+        dir: Vector,
+        distance: f32,
+        release: Option<(f32, f32)>,
+    ) {
         use std::f32::consts::{FRAC_PI_2, PI};
         let c = self.world.block_pose(i).translation;
         let along_x = dir.x.abs() > dir.y.abs();

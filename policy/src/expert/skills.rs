@@ -21,6 +21,11 @@ const BACK_WALL_GAP: f32 = 0.005;
 /// How far (m) from the button's pad an open finger must come down for a grasp to count as
 /// clear of it.
 const FINGER_PAD_CLEAR: f32 = 0.015;
+/// Room (m) a block slid out of the pad's reach keeps beyond what its grasp needs, and from
+/// the door's plate or the desk's front edge.
+const PAD_SLIDE_ROOM: f32 = 0.005;
+/// Control steps a block slid out of the pad's reach is left to come to rest.
+const PAD_SLIDE_SETTLE: u32 = 10;
 /// How far (m) an unstacked block's face is set from the lower block's before it goes down
 /// its side: under the 1 mm the checks count as touching, so the two touch until it is down.
 const UNSTACK_GAP: f32 = 0.0004;
@@ -190,6 +195,55 @@ impl Planner<'_> {
             .min_by(|a, b| off(*a).total_cmp(&off(*b)))
             .unwrap_or(across_y);
         wrap_near(best, if under_roof { along_x } else { reference }, PI)
+    }
+
+    /// Slide block `i`, on the desk top, along y out of the button's pad's reach when a
+    /// grasp at `yaw` would bring an open finger down on the pad (a big block, which has one
+    /// grasp only, pushed against it: the finger pressed the button, and a later LED toggle
+    /// found the LED already switched: chains 554 and 720 of CALVIN's list). Toward the door
+    /// when there is room, else toward the front. Whether it planned the slide: the grasp
+    /// then waits for the next plan, made from where the block has come to rest.
+    pub fn slide_clear_of_pad(&mut self, i: usize, yaw: f32) -> bool {
+        let c = self.world.block_pose(i).translation;
+        if !self.desk.on_desk_top(c.to_array()) {
+            return false;
+        }
+        let reach = self.desk.gripper_open / 2.0;
+        let across = Vector::new(yaw.sin(), -yaw.cos(), 0.0) * reach;
+        let fingers = [c + across, c - across];
+        let Some(b) = self.desk.top_obstacles.iter().find(|b| {
+            fingers.iter().any(|f| {
+                let dx = (b.min[0] - f.x).max(f.x - b.max[0]).max(0.0);
+                let dy = (b.min[1] - f.y).max(f.y - b.max[1]).max(0.0);
+                dx.hypot(dy) < FINGER_PAD_CLEAR
+            })
+        }) else {
+            return false;
+        };
+        let hy = self.half_y(i);
+        // The fingers' y, either side of the block's centre, and the room they must keep.
+        let spread = across.y.abs() + PAD_SLIDE_ROOM;
+        let back = b.max[1] + FINGER_PAD_CLEAR + spread;
+        let front = b.min[1] - FINGER_PAD_CLEAR - spread;
+        // Toward the door only where it stays clear of the door, whose handle reaches 3 cm in
+        // front of its plate down to a block's height: lifted against the handle, a block
+        // slid there was dragged out of the grip (chain 656).
+        let hx = self.half_x(i);
+        let door_clear = [-hx, 0.0, hx]
+            .iter()
+            .all(|dx| self.door_distance(Vector::new(c.x + dx, back + hy, c.z)) >= PAD_SLIDE_ROOM);
+        let to = if door_clear && back + hy + PAD_SLIDE_ROOM <= self.desk.door_plate_y {
+            back
+        } else if front - hy - PAD_SLIDE_ROOM >= self.desk.front_y {
+            front
+        } else {
+            return false;
+        };
+        let dy = to - c.y;
+        self.slide(i, Vector::Y * dy.signum(), dy.abs(), None);
+        // Wait for it to come to rest before the grasp is planned.
+        self.set_gripper(CLOSE, PAD_SLIDE_SETTLE);
+        true
     }
 
     /// The least distance in the desk plane from `p` to the desk top's obstacles (the

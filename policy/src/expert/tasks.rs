@@ -23,7 +23,9 @@ impl Planner<'_> {
                 };
                 self.uncover(i);
                 let yaw = self.grasp_yaw(i, yaw0);
-                self.lift(i, yaw);
+                if !self.slide_clear_of_pad(i, yaw) {
+                    self.lift(i, yaw);
+                }
             }
             Check::Unstack { .. } => {
                 // The top block is the highest one.
@@ -78,7 +80,9 @@ impl Planner<'_> {
                     })
                     .unwrap_or(0);
                 let yaw = self.grasp_yaw(i, yaw0);
-                self.push_into_drawer(i, yaw);
+                if !self.slide_clear_of_pad(i, yaw) {
+                    self.push_into_drawer(i, yaw);
+                }
             }
             Check::Place { surface } => {
                 let dest = if surface == "drawer_link" {

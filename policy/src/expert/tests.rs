@@ -923,3 +923,24 @@ fn a_pushed_block_crosses_its_threshold_untouched() {
     );
     until_done(&mut w, &mut s, "push_into_drawer");
 }
+
+#[test]
+fn a_big_block_against_the_buttons_pad_is_slid_clear_before_the_grasp() {
+    // Chain 554 of CALVIN's list: pink (big: one grasp only, across x) pushed left ends
+    // against the button's pad, and the open finger on the pad's side came down on the
+    // button when the push into the drawer gripped it; the LED went off, and the
+    // `turn_off_led` next found it off already.
+    let state = SymState {
+        led: 1,
+        lightbulb: 1,
+        slider: Slider::Right,
+        drawer: Drawer::Open,
+        red_block: Place::SliderLeft,
+        blue_block: Place::SliderRight,
+        pink_block: Place::Table,
+        grasped: 0,
+    };
+    let (mut w, mut s) = after_tasks(&state, &["push_pink_block_left", "push_into_drawer"]);
+    assert_eq!(w.scene_obs()[5], 1.0, "the LED was switched off on the way");
+    until_done(&mut w, &mut s, "turn_off_led");
+}
