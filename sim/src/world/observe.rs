@@ -53,13 +53,15 @@ impl World {
     /// where it is now (`Owners::placed`).
     ///
     /// Every collider whose box comes within the threshold of one of `colliders`' boxes gets
-    /// the exact distance query, where everything is now. The narrow phase's pairs are not
-    /// the candidates: they are made at the start of a physics step, before the solver
-    /// moves the bodies, so a body that moved fast in the last step could touch a collider it
-    /// has no pair with yet (a finger at the floor, a falling block at the floor: 17 contacts
-    /// in 11 938 fast-moving steps that a search of every collider found and the pairs did
-    /// not). And their manifold points can be stale: a block resting still on the shelf kept
-    /// points 1.0-1.6 mm away while the shapes touched (0 mm, 5 µm deep).
+    /// parry's distance query, where everything is now (for two boxes not exact near an
+    /// edge: it read a pair 0.55 mm apart as 1.25 mm; README, "Physics choices"). The narrow
+    /// phase's pairs are not the candidates: they are made at the start of a physics step,
+    /// before the solver moves the bodies, so a body that moved fast in the last step could
+    /// touch a collider it has no pair with yet (a finger at the floor, a falling block at
+    /// the floor: 17 contacts in 11 938 fast-moving steps that a search of every collider
+    /// found and the pairs did not). And their manifold points can be stale: a block resting
+    /// still on the shelf kept points 1.0-1.6 mm away while the shapes touched (0 mm, 5 µm
+    /// deep).
     pub(crate) fn contacts_of(
         &self,
         colliders: &[ColliderHandle],
@@ -169,7 +171,7 @@ mod tests {
     use super::*;
     use crate::Action;
 
-    /// What `collider` touches, by brute force: the exact distance to every other collider
+    /// What `collider` touches, by brute force: the distance query to every other collider
     /// of the world with an owner, with no help from the narrow phase.
     fn touched_by_brute_force(world: &World, collider: ColliderHandle) -> ContactSet {
         use rapier3d::parry::query;
