@@ -271,4 +271,37 @@ mod tests {
             "{robot_touches} {block_touches}"
         );
     }
+
+    #[test]
+    fn two_boxes_near_an_edge_read_farther_apart_than_they_are() {
+        // The ruler as it is (README, "Physics choices"): chain 25 of CALVIN's list, the step
+        // its unstack check passed, blue slid past red's end and pitched in the grip. parry's
+        // query reads the pair 1.017 mm apart; one of blue's bottom corners is 0.76 mm from
+        // red. Should a parry release measure it truly, verdicts move: this test says so.
+        use rapier3d::math::Rotation;
+        use rapier3d::parry::{query, shape::Cuboid};
+        let red = Pose::from_parts(
+            Vector::new(0.229_942_83, -0.120_182_4, 0.459_995_12),
+            Rotation::from_xyzw(1.083_154_5e-7, -3.279_080_3e-9, 0.790_036_7, 0.613_059_5),
+        );
+        let blue = Pose::from_parts(
+            Vector::new(0.211_767_51, -0.075_123_765, 0.501_063_7),
+            Rotation::from_xyzw(0.006_854_687, -0.006_864_719, 0.784_786_34, 0.619_690_54),
+        );
+        let (half_red, half_blue) = (Vector::new(0.028, 0.02, 0.02), Vector::splat(0.02));
+        let read = query::distance(&blue, &Cuboid::new(half_blue), &red, &Cuboid::new(half_red))
+            .expect("boxes")
+            .distance;
+        // A corner of blue's trailing bottom edge, and its distance to red's box (exact:
+        // the point clamped into the box in red's frame).
+        let corner = blue * Vector::new(-half_blue.x, -half_blue.y, -half_blue.z);
+        let local = red.inverse_transform_point(corner);
+        let corner_to_red = (local - local.clamp(-half_red, half_red)).length();
+        let threshold = Scene::load("D").expect("scene").physics.contact_distance;
+        assert!(
+            corner_to_red < threshold,
+            "the corner is {corner_to_red} m from red"
+        );
+        assert!(read > threshold, "parry reads {read} m");
+    }
 }
