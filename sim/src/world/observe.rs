@@ -6,6 +6,20 @@ use super::owners::Placed;
 
 use super::*;
 
+/// The distance the contact rule reads between two colliders: parry's query both ways round,
+/// the smaller. For two boxes the query depends on which comes first (it measures from the
+/// first box's side of the separating axis: chain 25's unstack read 1.48 mm one way and
+/// 0.50 mm the other), and a contact is a pair, as pybullet's contact points are: one order
+/// alone made a block touch another that did not touch it. Both readings are distances
+/// between points of the two shapes, so the smaller is the nearer to the true distance.
+/// `None` for a pair parry has no query for.
+pub(crate) fn pair_distance(a: &Collider, b: &Collider) -> Option<f32> {
+    use rapier3d::parry::query;
+    let one = query::distance(a.position(), a.shape(), b.position(), b.shape()).ok()?;
+    let other = query::distance(b.position(), b.shape(), a.position(), a.shape()).ok()?;
+    Some(one.distance.min(other.distance))
+}
+
 impl World {
     /// Door, drawer, button and switch joint values.
     pub fn part_positions(&self) -> [f32; 4] {
@@ -53,7 +67,8 @@ impl World {
     /// where it is now (`Owners::placed`).
     ///
     /// Every collider whose box comes within the threshold of one of `colliders`' boxes gets
-    /// parry's distance query, where everything is now (for two boxes not exact near an
+    /// parry's distance query both ways round (`pair_distance`), where everything is now
+    /// (for two boxes not exact near an
     /// edge: it read a pair 0.55 mm apart as 1.25 mm; README, "Physics choices"). The narrow
     /// phase's pairs are not the candidates: they are made at the start of a physics step,
     /// before the solver moves the bodies, so a body that moved fast in the last step could
@@ -68,7 +83,6 @@ impl World {
         skip: Option<&BodyRef>,
         placed: &[Placed<'_>],
     ) -> ContactSet {
-        use rapier3d::parry::query;
         let threshold = self.scene.physics.contact_distance;
         // Twice the threshold: a box carried by a pose is computed in f32, and a wider box
         // only asks for more exact queries.
@@ -96,11 +110,7 @@ impl World {
                     continue;
                 }
                 let other = &self.phys.colliders[p.handle];
-                let touching =
-                    query::distance(a.position(), a.shape(), other.position(), other.shape())
-                        .map(|d| d.distance < threshold)
-                        .unwrap_or(false);
-                if touching {
+                if pair_distance(a, other).is_some_and(|d| d < threshold) {
                     out.insert(p.owner.clone());
                 }
             }
@@ -171,10 +181,62 @@ mod tests {
     use super::*;
     use crate::Action;
 
+    /// Block-block contacts are pairs: `i` touches `j` exactly when `j` touches `i`.
+    fn assert_block_pairs_symmetric(snap: &Snapshot, at: &str) {
+        for (i, block) in snap.blocks.iter().enumerate() {
+            for (j, other) in snap.blocks.iter().enumerate() {
+                let touches =
+                    |s: &ContactSet, k: usize| s.iter().any(|c| c.body == BodyRef::Block(k));
+                assert_eq!(
+                    touches(&block.contacts, j),
+                    touches(&other.contacts, i),
+                    "{at}: blocks {i} and {j}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn two_boxes_read_the_same_distance_both_ways_round() {
+        // Chain 25 of CALVIN's list during its unstack (blue slid off red): parry's query read
+        // 1.48 mm from red's side and 0.50 mm from blue's.
+        use rapier3d::math::Rotation;
+        use rapier3d::parry::query;
+        let red = ColliderBuilder::cuboid(0.028, 0.02, 0.02)
+            .position(Pose::from_parts(
+                Vector::new(0.002_449_721_3, -0.111_067_13, 0.500_459_2),
+                Rotation::from_xyzw(
+                    -0.000_583_860_03,
+                    -0.000_157_089_55,
+                    0.996_708_9,
+                    0.081_062_4,
+                ),
+            ))
+            .build();
+        let blue = ColliderBuilder::cuboid(0.02, 0.02, 0.02)
+            .position(Pose::from_parts(
+                Vector::new(0.049_825_33, -0.120_281_77, 0.459_995_66),
+                Rotation::from_xyzw(1.092_589_4e-7, -1.922_152_3e-7, 0.672_395_77, 0.740_191_9),
+            ))
+            .build();
+        let one_way = |a: &Collider, b: &Collider| {
+            query::distance(a.position(), a.shape(), b.position(), b.shape())
+                .expect("boxes")
+                .distance
+        };
+        let (from_red, from_blue) = (one_way(&red, &blue), one_way(&blue, &red));
+        assert!(
+            from_red > 0.001 && from_blue < 0.001,
+            "{from_red} {from_blue}"
+        );
+        for d in [pair_distance(&red, &blue), pair_distance(&blue, &red)] {
+            assert_eq!(d, Some(from_blue));
+        }
+    }
+
     /// What `collider` touches, by brute force: the distance query to every other collider
     /// of the world with an owner, with no help from the narrow phase.
     fn touched_by_brute_force(world: &World, collider: ColliderHandle) -> ContactSet {
-        use rapier3d::parry::query;
         let threshold = world.scene.physics.contact_distance;
         let a = &world.phys.colliders[collider];
         world
@@ -184,8 +246,7 @@ mod tests {
             .filter(|(h, _)| *h != collider)
             .filter_map(|(h, b)| {
                 let owner = world.owners.get(&h)?;
-                let d = query::distance(a.position(), a.shape(), b.position(), b.shape()).ok()?;
-                (d.distance < threshold).then(|| owner.clone())
+                (pair_distance(a, b)? < threshold).then(|| owner.clone())
             })
             .collect()
     }
@@ -260,7 +321,9 @@ mod tests {
                 world
                     .check_stable(&crate::StabilityLimits::default())
                     .expect("a stable world");
-                let (r, b) = compare_with_brute_force(&world, &format!("seed {seed}, step {i}"));
+                let at = format!("seed {seed}, step {i}");
+                let (r, b) = compare_with_brute_force(&world, &at);
+                assert_block_pairs_symmetric(&world.snapshot(), &at);
                 robot_touches += r;
                 block_touches += b;
             }
@@ -275,11 +338,11 @@ mod tests {
     #[test]
     fn two_boxes_near_an_edge_read_farther_apart_than_they_are() {
         // The ruler as it is (README, "Physics choices"): chain 25 of CALVIN's list, the step
-        // its unstack check passed, blue slid past red's end and pitched in the grip. parry's
-        // query reads the pair 1.017 mm apart; one of blue's bottom corners is 0.76 mm from
-        // red. Should a parry release measure it truly, verdicts move: this test says so.
+        // its unstack check passed, blue slid past red's end and pitched in the grip. The
+        // contact distance reads the pair 1.017 mm apart (both ways round); one of blue's
+        // bottom corners is 0.76 mm from red. Should a parry release measure it truly,
+        // verdicts move: this test says so.
         use rapier3d::math::Rotation;
-        use rapier3d::parry::{query, shape::Cuboid};
         let red = Pose::from_parts(
             Vector::new(0.229_942_83, -0.120_182_4, 0.459_995_12),
             Rotation::from_xyzw(1.083_154_5e-7, -3.279_080_3e-9, 0.790_036_7, 0.613_059_5),
@@ -289,9 +352,12 @@ mod tests {
             Rotation::from_xyzw(0.006_854_687, -0.006_864_719, 0.784_786_34, 0.619_690_54),
         );
         let (half_red, half_blue) = (Vector::new(0.028, 0.02, 0.02), Vector::splat(0.02));
-        let read = query::distance(&blue, &Cuboid::new(half_blue), &red, &Cuboid::new(half_red))
-            .expect("boxes")
-            .distance;
+        let box_at = |half: Vector, pose: Pose| {
+            ColliderBuilder::cuboid(half.x, half.y, half.z)
+                .position(pose)
+                .build()
+        };
+        let read = pair_distance(&box_at(half_blue, blue), &box_at(half_red, red)).expect("boxes");
         // A corner of blue's trailing bottom edge, and its distance to red's box (exact:
         // the point clamped into the box in red's frame).
         let corner = blue * Vector::new(-half_blue.x, -half_blue.y, -half_blue.z);
@@ -302,6 +368,6 @@ mod tests {
             corner_to_red < threshold,
             "the corner is {corner_to_red} m from red"
         );
-        assert!(read > threshold, "parry reads {read} m");
+        assert!(read > threshold, "the contact distance reads {read} m");
     }
 }
