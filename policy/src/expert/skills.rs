@@ -18,6 +18,10 @@ const UNCOVER_PAST: f32 = 0.03;
 const EMPTY_FINGERS: f32 = 0.01;
 /// Room (m) a turned hand keeps from the cabinet's back wall.
 const BACK_WALL_GAP: f32 = 0.005;
+/// How far (m) above its grasp a block pushed into the drawer is carried over the desk's
+/// front edge: at 1 cm, chain 169's red caught near the edge, pried the fingers open and
+/// left them at about 1 m/s, over the drawer and onto the floor.
+const DRAWER_PUSH_RISE: f32 = 0.02;
 /// How far (m) from the button's pad an open finger must come down for a grasp to count as
 /// clear of it.
 const FINGER_PAD_CLEAR: f32 = 0.015;
@@ -633,7 +637,7 @@ impl Planner<'_> {
         let d = self.frame("drawer_inside").x;
         let free = self.desk.drawer_free_x;
         let x = at.x.clamp(d - free, d + free);
-        let over = Vector::new(x, self.desk.drawer_drop_y, at.z + 0.01);
+        let over = Vector::new(x, self.desk.drawer_drop_y, at.z + DRAWER_PUSH_RISE);
         self.go(over, down(yaw, 0.0), CLOSE, 2);
         self.set_gripper(OPEN, 6);
         let up = Vector::new(0.0, 0.0, self.tuning.lift_height);

@@ -944,3 +944,22 @@ fn a_big_block_against_the_buttons_pad_is_slid_clear_before_the_grasp() {
     assert_eq!(w.scene_obs()[5], 1.0, "the LED was switched off on the way");
     until_done(&mut w, &mut s, "turn_off_led");
 }
+
+#[test]
+fn a_block_pushed_into_the_drawer_stays_in_it() {
+    // Chain 169 of CALVIN's list: red, carried 1 cm up over the desk's front edge into the
+    // open drawer, caught near the edge, pried the fingers open and flew out over the drawer
+    // onto the floor; the lift from the drawer next found it 40 cm down.
+    let state = SymState {
+        led: 0,
+        lightbulb: 1,
+        slider: Slider::Left,
+        drawer: Drawer::Closed,
+        red_block: Place::Table,
+        blue_block: Place::SliderRight,
+        pink_block: Place::SliderLeft,
+        grasped: 0,
+    };
+    let (mut w, mut s) = after_tasks(&state, &["open_drawer", "turn_on_led", "push_into_drawer"]);
+    until_done(&mut w, &mut s, "lift_red_block_drawer");
+}
